@@ -1,0 +1,60 @@
+# Vasculab — the README's commands. Works on a fresh Debian 12 machine with git, make and a
+# compiler: `make deps` installs whatever Debian packages are missing.
+SHELL := /bin/bash
+JOBS ?= 2
+BUILD ?= build
+CMAKE_FLAGS ?=
+
+# Debian 12 packages the build, the tests and the demo need.
+DEB_PACKAGES := build-essential cmake ccache pkg-config xvfb xauth \
+  libvtk9-dev libinsighttoolkit5-dev libgdcm-dev libcgal-dev libtet1.5-dev libeigen3-dev \
+  libhidapi-dev libusb-1.0-0-dev libglfw3-dev libgtest-dev libgmock-dev libbenchmark-dev \
+  nlohmann-json3-dev libcli11-dev zlib1g-dev
+
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: all deps configure build test demo asan tsan bench soak clean
+
+all: build
+
+deps:
+	@missing=$$(for p in $(DEB_PACKAGES); do \
+	    dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q 'install ok installed' || echo $$p; done); \
+	if [ -n "$$missing" ]; then \
+	  echo "make deps: installing missing Debian packages:" $$missing; \
+	  $(SUDO) apt-get update -q && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -q --no-install-recommends $$missing; \
+	else echo "make deps: all Debian packages present"; fi
+
+$(BUILD)/CMakeCache.txt:
+	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS)
+
+configure: deps $(BUILD)/CMakeCache.txt
+
+build: configure
+	cmake --build $(BUILD) -j$(JOBS)
+
+test: build
+	cd $(BUILD) && ctest --output-on-failure -j$(JOBS) -LE soak
+
+# the main job on the built-in phantom. Until the end-to-end session exists this generates the
+# phantom and prints `vasculab info` for its CT, mask and centreline.
+demo: build
+	$(BUILD)/bin/vasculab phantom --out $(BUILD)/demo/phantom
+	$(BUILD)/bin/vasculab info $(BUILD)/demo/phantom/ct.mha
+	$(BUILD)/bin/vasculab info $(BUILD)/demo/phantom/lumen.mha
+
+asan:
+	$(MAKE) test BUILD=build-asan CMAKE_FLAGS="-DVASCULAB_SANITIZE=address -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVASCULAB_BENCH=OFF"
+
+tsan:
+	$(MAKE) test BUILD=build-tsan CMAKE_FLAGS="-DVASCULAB_SANITIZE=thread -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVASCULAB_BENCH=OFF"
+
+bench: build
+	$(BUILD)/bin/vasculab_bench
+
+soak: build
+	cd $(BUILD) && ctest --output-on-failure -L soak
+
+clean:
+	rm -rf build build-asan build-tsan

@@ -1,0 +1,5 @@
+add_library(vasculab_devices STATIC src/cli_devices.cpp)
+add_library(vasculab::devices ALIAS vasculab_devices)
+target_include_directories(vasculab_devices PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(vasculab_devices PUBLIC vasculab::common PRIVATE CLI11::CLI11)
+vasculab_warnings(vasculab_devices)

@@ -1,0 +1,5 @@
+add_library(vasculab_haptics STATIC src/cli_haptics.cpp)
+add_library(vasculab::haptics ALIAS vasculab_haptics)
+target_include_directories(vasculab_haptics PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(vasculab_haptics PUBLIC vasculab::devices PRIVATE CLI11::CLI11)
+vasculab_warnings(vasculab_haptics)

@@ -1,0 +1,78 @@
+#pragma once
+// Geometry types with units in millimetres, LPS frame unless a function says otherwise.
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "vasculab/modeller/image.h"
+
+namespace vasculab {
+
+/// A named array attached to points or cells: `components` values per element, row-major.
+struct DataArray {
+  int components = 1;
+  std::vector<double> values;  ///< size = element count * components
+};
+
+/// A triangle surface. Vertices are LPS positions in mm; triangles index into them
+/// counter-clockwise seen from outside for a closed, outward-oriented surface.
+struct SurfaceMesh {
+  std::vector<Vec3> vertices_mm;
+  std::vector<std::array<int32_t, 3>> triangles;
+  std::vector<Vec3> normals;                        ///< optional: empty or one unit normal per vertex
+  std::map<std::string, DataArray> point_data;      ///< per-vertex arrays
+  std::map<std::string, DataArray> cell_data;       ///< per-triangle arrays
+};
+
+/// A tetrahedral volume mesh: vertices in mm (LPS), tetrahedra as 4 vertex indices with positive
+/// orientation, and an optional region label per tetrahedron (e.g. lumen 1, wall 2).
+struct TetMesh {
+  std::vector<Vec3> vertices_mm;
+  std::vector<std::array<int32_t, 4>> tetrahedra;
+  std::vector<int32_t> region;                      ///< empty or one per tetrahedron
+  std::map<std::string, DataArray> point_data;
+  std::map<std::string, DataArray> cell_data;
+};
+
+/// Points in mm (LPS) with optional per-point arrays (seeds, landmarks, skeletal points).
+struct PointSet {
+  std::vector<Vec3> points_mm;
+  std::map<std::string, DataArray> point_data;
+};
+
+/// An ordered open polyline in mm (LPS).
+struct Polyline {
+  std::vector<Vec3> points_mm;
+  /// Length along the polyline in mm.
+  double length_mm() const;
+};
+
+/// A vessel centreline graph. Nodes carry a position (mm, LPS) and the radius (mm) of the largest
+/// sphere centred there that fits in the lumen; edges join consecutive nodes; a branch is an
+/// ordered run of nodes between two junctions or ends, with a name ("aorta", "left_renal", ...).
+/// A junction node is shared by the branches that meet there.
+struct Centreline {
+  struct Node {
+    Vec3 position_mm;
+    double radius_mm = 0.0;
+  };
+  struct Branch {
+    std::string name;
+    std::vector<int32_t> nodes;   ///< node indices, ordered from the proximal to the distal end
+  };
+  std::vector<Node> nodes;
+  std::vector<std::array<int32_t, 2>> edges;
+  std::vector<Branch> branches;
+
+  /// Adds a node and returns its index.
+  int32_t add_node(const Vec3& position_mm, double radius_mm);
+  /// Adds a branch through `nodes` (at least two), creating the edges between consecutive nodes.
+  void add_branch(std::string name, std::vector<int32_t> nodes);
+  /// Length of branch `b` in mm.
+  double branch_length_mm(size_t b) const;
+};
+
+}  // namespace vasculab

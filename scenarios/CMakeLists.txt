@@ -1,0 +1,5 @@
+add_library(vasculab_scenarios STATIC src/cli_scenarios.cpp)
+add_library(vasculab::scenarios ALIAS vasculab_scenarios)
+target_include_directories(vasculab_scenarios PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(vasculab_scenarios PUBLIC vasculab::simulator PRIVATE CLI11::CLI11)
+vasculab_warnings(vasculab_scenarios)

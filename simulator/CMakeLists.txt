@@ -1,0 +1,5 @@
+add_library(vasculab_simulator STATIC src/cli_simulator.cpp)
+add_library(vasculab::simulator ALIAS vasculab_simulator)
+target_include_directories(vasculab_simulator PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(vasculab_simulator PUBLIC vasculab::haptics vasculab::modeller PRIVATE CLI11::CLI11)
+vasculab_warnings(vasculab_simulator)

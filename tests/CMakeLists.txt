@@ -1,0 +1,40 @@
+include(GoogleTest)
+
+# real data: $VASCULAB_DATA at test time, else ../shared/data beside the checkout when present.
+get_filename_component(VASCULAB_DEFAULT_DATA "${CMAKE_SOURCE_DIR}/../shared/data" ABSOLUTE)
+
+add_library(vasculab_test_support STATIC support/test_support.cpp)
+target_include_directories(vasculab_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(vasculab_test_support PUBLIC GTest::gtest vasculab::common)
+target_compile_definitions(vasculab_test_support PRIVATE
+  VASCULAB_DEFAULT_DATA="${VASCULAB_DEFAULT_DATA}"
+  VASCULAB_BIN="$<TARGET_FILE:vasculab>")
+vasculab_warnings(vasculab_test_support)
+
+function(vasculab_test_suite name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE vasculab_test_support GTest::gtest_main ${ARG_LIBS})
+  vasculab_warnings(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endfunction()
+
+vasculab_test_suite(common_tests SOURCES
+  common/atomic_file_test.cpp
+  common/progress_test.cpp
+  LIBS vasculab::common)
+
+vasculab_test_suite(modeller_tests SOURCES
+  modeller/image_test.cpp
+  modeller/mesh_test.cpp
+  modeller/mesh_stats_test.cpp
+  modeller/itk_image_io_test.cpp
+  modeller/vtk_io_test.cpp
+  modeller/dicom_test.cpp
+  modeller/phantom_test.cpp
+  LIBS vasculab::modeller vasculab_itk)
+
+vasculab_test_suite(app_tests SOURCES
+  app/cli_test.cpp
+  LIBS vasculab::modeller)
+add_dependencies(app_tests vasculab)

@@ -1,0 +1,35 @@
+#pragma once
+// Shared helpers for the test suites: real-data lookup, scratch folders, running the CLI.
+#include <filesystem>
+#include <string>
+
+namespace vasculab::test {
+
+/// The real-data folder ($VASCULAB_DATA, else ../shared/data beside the checkout), or an empty
+/// path when absent. Use VASCULAB_REQUIRE_DATA to skip with a message instead.
+std::filesystem::path data_dir();
+
+/// A fresh, empty scratch folder for the current test, removed at exit of the test program.
+std::filesystem::path scratch_dir();
+
+struct CommandResult {
+  int exit_code = -1;
+  std::string out;  ///< stdout
+  std::string err;  ///< stderr
+};
+/// Runs `build/bin/vasculab` with `args` (a shell-quoted string), capturing stdout and stderr.
+CommandResult run_vasculab(const std::string& args);
+
+/// Single-quotes `s` for /bin/sh.
+std::string shell_quote(const std::string& s);
+
+}  // namespace vasculab::test
+
+/// Skips the current test with a clear message when the real-data file `rel` is absent.
+#define VASCULAB_REQUIRE_DATA(rel)                                                              \
+  do {                                                                                          \
+    if (::vasculab::test::data_dir().empty() ||                                                 \
+        !std::filesystem::exists(::vasculab::test::data_dir() / (rel)))                         \
+      GTEST_SKIP() << "real test data '" << (rel)                                               \
+                   << "' is absent (set VASCULAB_DATA or provide ../shared/data); skipping";    \
+  } while (0)

@@ -41,8 +41,10 @@ add_subdirectory(simulator)
 add_subdirectory(scenarios)
 add_subdirectory(app)
 
-include(CTest)
-if(BUILD_TESTING)
+# our own switch: a dependency's config can leave BUILD_TESTING switched off in the cache.
+option(VASCULAB_TESTS "build the GoogleTest suites under tests/" ON)
+if(VASCULAB_TESTS)
+  enable_testing()
   add_subdirectory(tests)
 endif()
 option(VASCULAB_BENCH "build the benchmarks under bench/" ON)

@@ -36,5 +36,5 @@ vasculab_test_suite(modeller_tests SOURCES
 
 vasculab_test_suite(app_tests SOURCES
   app/cli_test.cpp
-  LIBS vasculab::modeller)
+  LIBS vasculab::modeller nlohmann_json::nlohmann_json)
 add_dependencies(app_tests vasculab)

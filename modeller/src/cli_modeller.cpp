@@ -1,1 +1,308 @@
-// placeholder, being written
+// `vasculab info`, `convert` and `phantom`: thin command-line wrappers over the modeller library.
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "vasculab/common/atomic_file.h"
+#include "vasculab/common/error.h"
+#include "vasculab/common/progress.h"
+#include "vasculab/modeller/cli.h"
+#include "vasculab/modeller/image_io.h"
+#include "vasculab/modeller/mesh_io.h"
+#include "vasculab/modeller/mesh_stats.h"
+#include "vasculab/modeller/phantom.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace vasculab {
+
+namespace {
+
+// "a,b,c" -> three numbers; a single number is repeated when `allow_scalar`.
+std::array<double, 3> parse_triplet(const std::string& text, const std::string& option, bool allow_scalar) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    try {
+      size_t used = 0;
+      v.push_back(std::stod(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      throw InputError(option, "'" + text + "' is not a number list; expected X,Y,Z" +
+                                   std::string(allow_scalar ? " or a single number" : ""));
+    }
+  }
+  if (v.size() == 1 && allow_scalar) return {v[0], v[0], v[0]};
+  if (v.size() != 3)
+    throw InputError(option, "'" + text + "' has " + std::to_string(v.size()) + " values; expected X,Y,Z" +
+                                 std::string(allow_scalar ? " or a single number" : ""));
+  return {v[0], v[1], v[2]};
+}
+
+json vec_json(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
+
+double mesh_scale(const std::string& units) {
+  if (units == "mm") return 1.0;
+  if (units == "cm") return 10.0;
+  if (units == "m") return 1000.0;
+  throw InputError("--units", "'" + units + "' is not a length unit; accepted: mm, cm, m");
+}
+
+bool is_polydata_with_lines_only(const fs::path& path) {
+  const std::string ext = lower_extension(path);
+  if (ext != ".vtp" && ext != ".vtk") return false;
+  try {
+    (void)read_surface(path);
+    return false;
+  } catch (const InputError&) {
+    try {
+      (void)read_centreline(path);
+      return true;
+    } catch (const InputError&) {
+      return false;
+    }
+  }
+}
+
+json image_json(const fs::path& path, const AnyImage& image, const ImageReadInfo& info) {
+  const ImageGeometry& g = geometry_of(image);
+  json j;
+  j["path"] = path.string();
+  j["kind"] = "image";
+  j["format"] = info.format;
+  j["dimensions"] = {g.size[0], g.size[1], g.size[2]};
+  j["spacing_mm"] = vec_json(g.spacing_mm);
+  j["origin_mm"] = vec_json(g.origin_mm);
+  json d = json::array();
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) d.push_back(g.direction(r, c));
+  j["direction"] = d;
+  j["pixel_type"] = pixel_type_name(pixel_type_of(image));
+  const auto range = value_range(image);
+  j["range"] = {range[0], range[1]};
+  const Vec3 extent = g.index_to_physical(Vec3(g.size[0] - 1, g.size[1] - 1, g.size[2] - 1));
+  j["last_voxel_mm"] = vec_json(extent);
+  if (info.dicom) {
+    j["modality"] = info.modality;
+    j["phi_tags"] = info.phi_tags;
+    j["phi_present"] = !info.phi_tags.empty();
+    j["series_uid"] = info.series_uid;
+    j["series_description"] = info.series_description;
+    j["files"] = info.file_count;
+  }
+  j["notes"] = info.notes;
+  return j;
+}
+
+json surface_json(const fs::path& path, const SurfaceMesh& mesh) {
+  const SurfaceStats s = surface_stats(mesh);
+  json j;
+  j["path"] = path.string();
+  j["kind"] = "surface";
+  j["points"] = s.points;
+  j["triangles"] = s.triangles;
+  j["bounds_mm"] = s.bounds_mm;
+  j["closed"] = s.closed;
+  j["manifold"] = s.manifold;
+  j["boundary_edges"] = s.boundary_edges;
+  j["nonmanifold_edges"] = s.nonmanifold_edges;
+  j["nonmanifold_vertices"] = s.nonmanifold_vertices;
+  j["area_mm2"] = s.area_mm2;
+  j["volume_mm3"] = s.volume_mm3;
+  j["point_arrays"] = json::array();
+  for (const auto& [name, a] : mesh.point_data) j["point_arrays"].push_back(name);
+  return j;
+}
+
+json centreline_json(const fs::path& path, const Centreline& c) {
+  json j;
+  j["path"] = path.string();
+  j["kind"] = "centreline";
+  j["nodes"] = c.nodes.size();
+  json branches = json::array();
+  for (size_t b = 0; b < c.branches.size(); ++b) {
+    double rmin = INFINITY, rmax = 0.0;
+    for (int32_t n : c.branches[b].nodes) {
+      rmin = std::min(rmin, c.nodes[n].radius_mm);
+      rmax = std::max(rmax, c.nodes[n].radius_mm);
+    }
+    branches.push_back({{"name", c.branches[b].name},
+                        {"points", c.branches[b].nodes.size()},
+                        {"length_mm", c.branch_length_mm(b)},
+                        {"radius_mm", {rmin, rmax}}});
+  }
+  j["branches"] = branches;
+  return j;
+}
+
+// human-readable rendering of the info json: one "key: value" line each
+void print_plain(const json& j) {
+  for (const auto& [key, value] : j.items()) {
+    if (key == "notes") {
+      for (const auto& n : value) std::cout << "note: " << n.get<std::string>() << "\n";
+    } else if (key == "branches") {
+      for (const auto& b : value)
+        std::cout << "branch: " << b["name"].get<std::string>() << "  points " << b["points"] << "  length "
+                  << b["length_mm"].get<double>() << " mm  radius " << b["radius_mm"][0].get<double>() << ".."
+                  << b["radius_mm"][1].get<double>() << " mm\n";
+    } else {
+      std::cout << key << ": " << (value.is_string() ? value.get<std::string>() : value.dump()) << "\n";
+    }
+  }
+}
+
+Progress::Style progress_style(bool quiet) { return quiet ? Progress::Style::Quiet : Progress::Style::Auto; }
+
+void add_dicom_options(CLI::App* sub, std::string& series, bool& resample) {
+  sub->add_option("--series", series, "DICOM folder with several series: the SeriesInstanceUID to read");
+  sub->add_flag("--resample-nonuniform", resample,
+                "DICOM: resample a series with missing slices, uneven spacing or gantry tilt onto a regular grid "
+                "(linear between slices) instead of refusing it");
+}
+
+void register_info(CLI::App& app) {
+  struct Args {
+    std::string path, series, units = "mm";
+    bool json = false, resample = false, from_ras = false, quiet = false;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* sub = app.add_subcommand(
+      "info", "Describe an image (geometry in LPS mm, pixel type, range; DICOM modality and which "
+              "patient-identifying tags are present), a surface mesh (points, triangles, bounds, closed, "
+              "manifold, area, volume) or a centreline (branches, lengths, radii).");
+  sub->add_option("path", args->path, "image file, DICOM file or folder, mesh or centreline")->required();
+  sub->add_flag("--json", args->json, "print JSON instead of text");
+  add_dicom_options(sub, args->series, args->resample);
+  sub->add_flag("--from-ras", args->from_ras, "meshes: the file is in RAS (VMTK, Slicer); negate x and y");
+  sub->add_option("--units", args->units, "meshes: length unit of the file: mm (default), cm or m");
+  sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
+  sub->callback([args] {
+    const fs::path path = args->path;
+    json j;
+    MeshReadOptions mopt{args->from_ras, mesh_scale(args->units)};
+    if (looks_like_surface(path) && !is_polydata_with_lines_only(path)) {
+      j = surface_json(path, read_surface(path, mopt));
+    } else if (is_polydata_with_lines_only(path)) {
+      j = centreline_json(path, read_centreline(path, mopt));
+    } else {
+      Progress progress(progress_style(args->quiet));
+      ImageReadOptions opt;
+      opt.series_uid = args->series;
+      opt.resample_nonuniform = args->resample;
+      opt.progress = &progress;
+      ImageReadInfo info;
+      const AnyImage image = read_image(path, opt, &info);
+      j = image_json(path, image, info);
+    }
+    if (args->json)
+      std::cout << j.dump(2) << "\n";
+    else
+      print_plain(j);
+  });
+}
+
+void register_convert(CLI::App& app) {
+  struct Args {
+    std::string in, out, series, type, units = "mm";
+    bool resample = false, from_ras = false, quiet = false;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* sub = app.add_subcommand(
+      "convert", "Convert an image, surface or centreline to another format, chosen by the output's extension. "
+                 "Images: .mha .nrrd .nii .nii.gz .vti; surfaces: .stl .obj .ply .vtp .vtk; centrelines: .vtp .vtk.");
+  sub->add_option("input", args->in, "input file or DICOM folder")->required();
+  sub->add_option("output", args->out, "output file")->required();
+  sub->add_option("--type", args->type, "images: voxel type of the output (uint8, int8, uint16, int16, uint32, "
+                                        "int32, float32, float64); values are rounded and clamped");
+  add_dicom_options(sub, args->series, args->resample);
+  sub->add_flag("--from-ras", args->from_ras, "meshes: the input is RAS (VMTK, Slicer); negate x and y to write LPS");
+  sub->add_option("--units", args->units, "meshes: length unit of the input: mm (default), cm or m");
+  sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
+  sub->callback([args] {
+    const fs::path in = args->in, out = args->out;
+    MeshReadOptions mopt{args->from_ras, mesh_scale(args->units)};
+    if (looks_like_surface(in) && !is_polydata_with_lines_only(in)) {
+      write_surface(read_surface(in, mopt), out);
+    } else if (is_polydata_with_lines_only(in)) {
+      write_centreline(read_centreline(in, mopt), out);
+    } else {
+      const std::string ext = lower_extension(out);
+      const auto& w = writable_image_extensions();
+      if (std::find(w.begin(), w.end(), ext) == w.end()) {
+        std::string accepted;
+        for (const auto& e : w) accepted += (accepted.empty() ? "" : ", ") + e;
+        throw InputError(out.string(), "cannot write images as '" + ext + "'; accepted: " + accepted);
+      }
+      const bool retype = !args->type.empty();
+      const PixelType type = retype ? parse_pixel_type(args->type, "--type") : PixelType::Float32;
+      Progress progress(progress_style(args->quiet));
+      ImageReadOptions opt;
+      opt.series_uid = args->series;
+      opt.resample_nonuniform = args->resample;
+      opt.progress = &progress;
+      ImageReadInfo info;
+      AnyImage image = read_image(in, opt, &info);
+      for (const auto& n : info.notes) std::cerr << "vasculab: note: " << n << "\n";
+      if (retype && type != pixel_type_of(image)) image = convert_pixels(image, type);
+      write_image(image, out);
+    }
+  });
+}
+
+void register_phantom(CLI::App& app) {
+  struct Args {
+    std::string out, anatomy = "aorto-iliac", size = "200,200,300", spacing = "1.0";
+    double noise = 15.0, psf = 0.6;
+    uint64_t seed = 1;
+    bool quiet = false;
+  };
+  auto args = std::make_shared<Args>();
+  CLI::App* sub = app.add_subcommand(
+      "phantom", "Write the built-in synthetic CT angiogram with its ground truth: ct.mha (int16 HU), lumen.mha "
+                 "(uint8 mask), centreline.vtp (branches with MaximumInscribedSphereRadius, mm), landmarks.json "
+                 "and phantom.json. LPS mm.");
+  sub->add_option("--out", args->out, "output folder (created if missing)")->required();
+  sub->add_option("--anatomy", args->anatomy, "aorto-iliac (default): abdominal aorta with coeliac, SMA, renals and "
+                                              "iliacs; arch: aortic arch with the supra-aortic branches");
+  sub->add_option("--size", args->size, "grid size in voxels, X,Y,Z (default 200,200,300)");
+  sub->add_option("--spacing", args->spacing, "voxel spacing in mm, one number or X,Y,Z (default 1.0)");
+  sub->add_option("--noise", args->noise, "Gaussian noise sigma in HU (default 15)");
+  sub->add_option("--psf", args->psf, "partial-volume blur: Gaussian PSF sigma in mm (default 0.6)");
+  sub->add_option("--seed", args->seed, "noise seed (default 1)");
+  sub->add_flag("-q,--quiet", args->quiet, "no progress on stderr");
+  sub->callback([args] {
+    PhantomOptions o;
+    o.anatomy = args->anatomy;
+    const auto size = parse_triplet(args->size, "--size", false);
+    for (int a = 0; a < 3; ++a) {
+      if (size[a] != std::floor(size[a]) || size[a] < 1)
+        throw InputError("--size", "'" + args->size + "' must be three whole numbers >= 1");
+      o.size[a] = static_cast<int64_t>(size[a]);
+    }
+    const auto sp = parse_triplet(args->spacing, "--spacing", true);
+    o.spacing_mm = Vec3(sp[0], sp[1], sp[2]);
+    o.noise_hu = args->noise;
+    o.psf_sigma_mm = args->psf;
+    o.seed = args->seed;
+    Progress progress(progress_style(args->quiet));
+    const Phantom phantom = make_phantom(o, &progress);
+    progress.begin("writing phantom");
+    write_phantom(phantom, args->out);
+    progress.end();
+    if (!args->quiet) std::cerr << "vasculab: wrote phantom to " << args->out << "\n";
+  });
+}
+
+}  // namespace
+
+void register_modeller_commands(CLI::App& app) {
+  register_info(app);
+  register_convert(app);
+  register_phantom(app);
+}
+
+}  // namespace vasculab

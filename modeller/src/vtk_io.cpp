@@ -1,1 +1,453 @@
-// placeholder, being written
+// VTK bridge: .vti volumes, triangle surfaces and centreline polylines. VTK types never leave
+// this file. vtkImageData carries a direction matrix and the XML image format stores it, so .vti
+// keeps our geometry; legacy VTK image readers do not, and are not used here (ITK reads those).
+#include <vtkAOSDataArrayTemplate.h>
+#include <vtkCellArray.h>
+#include <vtkCellData.h>
+#include <vtkDoubleArray.h>
+#include <vtkFloatArray.h>
+#include <vtkIdList.h>
+#include <vtkImageData.h>
+#include <vtkIntArray.h>
+#include <vtkMatrix3x3.h>
+#include <vtkNew.h>
+#include <vtkOBJReader.h>
+#include <vtkOBJWriter.h>
+#include <vtkPLYReader.h>
+#include <vtkPLYWriter.h>
+#include <vtkPointData.h>
+#include <vtkPoints.h>
+#include <vtkPolyData.h>
+#include <vtkPolyDataReader.h>
+#include <vtkPolyDataWriter.h>
+#include <vtkSTLReader.h>
+#include <vtkSTLWriter.h>
+#include <vtkSmartPointer.h>
+#include <vtkStringArray.h>
+#include <vtkTriangleFilter.h>
+#include <vtkXMLImageDataReader.h>
+#include <vtkXMLImageDataWriter.h>
+#include <vtkXMLPolyDataReader.h>
+#include <vtkXMLPolyDataWriter.h>
+
+#include <algorithm>
+#include <fstream>
+#include <map>
+#include <system_error>
+
+#include "vasculab/common/atomic_file.h"
+#include "vasculab/common/error.h"
+#include "vasculab/modeller/mesh_io.h"
+#include "vtk_image_io.h"
+
+namespace fs = std::filesystem;
+
+namespace vasculab {
+
+namespace {
+
+std::string join(const std::vector<std::string>& items) {
+  std::string s;
+  for (const auto& i : items) s += (s.empty() ? "" : ", ") + i;
+  return s;
+}
+
+void require_file(const fs::path& path) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw InputError(path.string(), "no such file");
+  if (!fs::is_regular_file(path, ec)) throw InputError(path.string(), "is not a regular file");
+}
+
+// ---- volumes ---------------------------------------------------------------------------------
+
+template <class T>
+AnyImage copy_from_vtk(vtkDataArray* array, const ImageGeometry& g) {
+  Image<T> image(g);
+  const T* src = static_cast<const T*>(array->GetVoidPointer(0));
+  std::copy(src, src + image.voxels.size(), image.voxels.begin());
+  return image;
+}
+
+template <class T>
+int vtk_type_of() {
+  if constexpr (std::is_same_v<T, uint8_t>) return VTK_UNSIGNED_CHAR;
+  else if constexpr (std::is_same_v<T, int8_t>) return VTK_SIGNED_CHAR;
+  else if constexpr (std::is_same_v<T, uint16_t>) return VTK_UNSIGNED_SHORT;
+  else if constexpr (std::is_same_v<T, int16_t>) return VTK_SHORT;
+  else if constexpr (std::is_same_v<T, uint32_t>) return VTK_UNSIGNED_INT;
+  else if constexpr (std::is_same_v<T, int32_t>) return VTK_INT;
+  else if constexpr (std::is_same_v<T, float>) return VTK_FLOAT;
+  else return VTK_DOUBLE;
+}
+
+}  // namespace
+
+namespace detail {
+
+AnyImage read_vti(const fs::path& path) {
+  require_file(path);
+  vtkNew<vtkXMLImageDataReader> reader;
+  reader->SetFileName(path.c_str());
+  if (!reader->CanReadFile(path.c_str())) throw InputError(path.string(), "is not a VTK XML image (.vti) file");
+  reader->Update();
+  if (reader->GetErrorCode() != 0) throw InputError(path.string(), "cannot read the .vti file (truncated or corrupt?)");
+  vtkImageData* data = reader->GetOutput();
+  vtkDataArray* scalars = data->GetPointData()->GetScalars();
+  if (!scalars && data->GetPointData()->GetNumberOfArrays() > 0) scalars = data->GetPointData()->GetArray(0);
+  if (!scalars) throw InputError(path.string(), "has no point scalars to read as voxels");
+  if (scalars->GetNumberOfComponents() != 1)
+    throw InputError(path.string(), "array '" + std::string(scalars->GetName() ? scalars->GetName() : "") + "' has " +
+                                        std::to_string(scalars->GetNumberOfComponents()) +
+                                        " components; only scalar images are accepted");
+  ImageGeometry g;
+  int dims[3];
+  data->GetDimensions(dims);
+  const double* sp = data->GetSpacing();
+  const double* org = data->GetOrigin();
+  vtkMatrix3x3* dir = data->GetDirectionMatrix();
+  int extent[6];
+  data->GetExtent(extent);
+  for (int a = 0; a < 3; ++a) {
+    g.size[a] = dims[a];
+    g.spacing_mm[a] = sp[a];
+    for (int r = 0; r < 3; ++r) g.direction(r, a) = dir->GetElement(r, a);
+  }
+  // vtk's origin is that of index 0 of the whole extent; ours is the first stored voxel
+  g.origin_mm = Vec3(org[0], org[1], org[2]) +
+                g.index_to_physical_matrix() * Vec3(extent[0], extent[2], extent[4]);
+  if (scalars->GetNumberOfTuples() != static_cast<vtkIdType>(g.voxel_count()))
+    throw InputError(path.string(), "voxel count does not match the extent (truncated file?)");
+  for (int a = 0; a < 3; ++a)
+    if (!(g.spacing_mm[a] > 0))
+      throw InputError(path.string(), "spacing along axis " + std::to_string(a) + " must be positive");
+  switch (scalars->GetDataType()) {
+    case VTK_UNSIGNED_CHAR: return copy_from_vtk<uint8_t>(scalars, g);
+    case VTK_SIGNED_CHAR:
+    case VTK_CHAR: return copy_from_vtk<int8_t>(scalars, g);
+    case VTK_UNSIGNED_SHORT: return copy_from_vtk<uint16_t>(scalars, g);
+    case VTK_SHORT: return copy_from_vtk<int16_t>(scalars, g);
+    case VTK_UNSIGNED_INT: return copy_from_vtk<uint32_t>(scalars, g);
+    case VTK_INT: return copy_from_vtk<int32_t>(scalars, g);
+    case VTK_FLOAT: return copy_from_vtk<float>(scalars, g);
+    case VTK_DOUBLE: return copy_from_vtk<double>(scalars, g);
+    default:
+      throw InputError(path.string(), std::string("voxel type ") + scalars->GetDataTypeAsString() +
+                                          " is not supported; accepted: 8/16/32-bit integers, float, double");
+  }
+}
+
+void write_vti(const AnyImage& image, const fs::path& temp_path) {
+  std::visit(
+      [&](const auto& im) {
+        using T = typename std::decay_t<decltype(im)>::value_type;
+        const ImageGeometry& g = im.geometry;
+        vtkNew<vtkImageData> data;
+        data->SetDimensions(static_cast<int>(g.size[0]), static_cast<int>(g.size[1]), static_cast<int>(g.size[2]));
+        data->SetSpacing(g.spacing_mm.data());
+        data->SetOrigin(g.origin_mm.data());
+        double d[9];
+        for (int r = 0; r < 3; ++r)
+          for (int c = 0; c < 3; ++c) d[3 * r + c] = g.direction(r, c);
+        data->SetDirectionMatrix(d);
+        auto array = vtkSmartPointer<vtkAOSDataArrayTemplate<T>>::New();
+        array->SetName("scalars");
+        // borrow our buffer (save=1: vtk must not free it)
+        array->SetArray(const_cast<T*>(im.voxels.data()), static_cast<vtkIdType>(im.voxels.size()), 1);
+        data->GetPointData()->SetScalars(array);
+        vtkNew<vtkXMLImageDataWriter> writer;
+        writer->SetFileName(temp_path.c_str());
+        writer->SetInputData(data);
+        writer->SetDataModeToAppended();
+        writer->EncodeAppendedDataOff();
+        writer->SetCompressorTypeToZLib();
+        if (writer->Write() != 1 || writer->GetErrorCode() != 0)
+          throw RuntimeError(temp_path.string() + ": cannot write the .vti file");
+        (void)vtk_type_of<T>;
+      },
+      image);
+}
+
+}  // namespace detail
+
+// ---- surfaces --------------------------------------------------------------------------------
+
+namespace {
+
+void copy_arrays_in(vtkFieldData* fd, vtkIdType count, std::map<std::string, DataArray>& out,
+                    vtkDataArray* skip = nullptr) {
+  for (int a = 0; a < fd->GetNumberOfArrays(); ++a) {
+    vtkDataArray* arr = vtkDataArray::SafeDownCast(fd->GetAbstractArray(a));
+    if (!arr || arr == skip || !arr->GetName() || arr->GetNumberOfTuples() != count) continue;
+    DataArray d;
+    d.components = arr->GetNumberOfComponents();
+    d.values.resize(static_cast<size_t>(count) * d.components);
+    for (vtkIdType t = 0; t < count; ++t)
+      for (int c = 0; c < d.components; ++c) d.values[t * d.components + c] = arr->GetComponent(t, c);
+    out[arr->GetName()] = std::move(d);
+  }
+}
+
+void copy_arrays_out(const std::map<std::string, DataArray>& in, size_t count, vtkFieldData* fd) {
+  for (const auto& [name, d] : in) {
+    if (d.components <= 0 || d.values.size() != count * static_cast<size_t>(d.components)) continue;
+    vtkNew<vtkDoubleArray> arr;
+    arr->SetName(name.c_str());
+    arr->SetNumberOfComponents(d.components);
+    arr->SetNumberOfTuples(static_cast<vtkIdType>(count));
+    std::copy(d.values.begin(), d.values.end(), arr->GetPointer(0));
+    fd->AddArray(arr);
+  }
+}
+
+Vec3 to_lps(const double p[3], const MeshReadOptions& o) {
+  Vec3 v(p[0], p[1], p[2]);
+  v *= o.scale_to_mm;
+  if (o.from_ras) v = Vec3(-v.x(), -v.y(), v.z());
+  return v;
+}
+
+vtkSmartPointer<vtkPolyData> read_polydata(const fs::path& path, const std::string& ext) {
+  require_file(path);
+  vtkSmartPointer<vtkPolyData> poly;
+  bool failed = false;
+  if (ext == ".stl") {
+    vtkNew<vtkSTLReader> r;
+    r->SetFileName(path.c_str());
+    r->Update();
+    failed = r->GetErrorCode() != 0;
+    poly = r->GetOutput();
+  } else if (ext == ".obj") {
+    vtkNew<vtkOBJReader> r;
+    r->SetFileName(path.c_str());
+    r->Update();
+    failed = r->GetErrorCode() != 0;
+    poly = r->GetOutput();
+  } else if (ext == ".ply") {
+    vtkNew<vtkPLYReader> r;
+    r->SetFileName(path.c_str());
+    if (!r->CanReadFile(path.c_str())) throw InputError(path.string(), "is not a PLY file");
+    r->Update();
+    failed = r->GetErrorCode() != 0;
+    poly = r->GetOutput();
+  } else if (ext == ".vtp") {
+    vtkNew<vtkXMLPolyDataReader> r;
+    if (!r->CanReadFile(path.c_str())) throw InputError(path.string(), "is not a VTK XML polydata (.vtp) file");
+    r->SetFileName(path.c_str());
+    r->Update();
+    failed = r->GetErrorCode() != 0;
+    poly = r->GetOutput();
+  } else if (ext == ".vtk") {
+    vtkNew<vtkPolyDataReader> r;
+    r->SetFileName(path.c_str());
+    if (!r->IsFilePolyData()) throw InputError(path.string(), "is not a legacy VTK POLYDATA file");
+    r->Update();
+    failed = r->GetErrorCode() != 0;
+    poly = r->GetOutput();
+  } else {
+    throw InputError(path.string(), "unknown mesh extension '" + ext + "'; accepted: " + join(surface_extensions()));
+  }
+  if (failed || !poly) throw InputError(path.string(), "cannot read the mesh (truncated or corrupt file?)");
+  return poly;
+}
+
+}  // namespace
+
+const std::vector<std::string>& surface_extensions() {
+  static const std::vector<std::string> ext{".stl", ".obj", ".ply", ".vtp", ".vtk"};
+  return ext;
+}
+
+bool looks_like_surface(const fs::path& path) {
+  const std::string ext = lower_extension(path);
+  const auto& e = surface_extensions();
+  if (std::find(e.begin(), e.end(), ext) == e.end()) return false;
+  if (ext != ".vtk") return true;
+  std::ifstream f(path, std::ios::binary);
+  std::string line;
+  for (int i = 0; i < 6 && std::getline(f, line); ++i)
+    if (line.rfind("DATASET", 0) == 0) return line.find("POLYDATA") != std::string::npos;
+  return false;
+}
+
+SurfaceMesh read_surface(const fs::path& path, const MeshReadOptions& options) {
+  auto poly = read_polydata(path, lower_extension(path));
+  if (poly->GetNumberOfPolys() == 0 && poly->GetNumberOfStrips() == 0)
+    throw InputError(path.string(), "has no polygons; a triangle surface is expected");
+  vtkNew<vtkTriangleFilter> tri;
+  tri->SetInputData(poly);
+  tri->PassLinesOff();
+  tri->PassVertsOff();
+  tri->Update();
+  vtkPolyData* t = tri->GetOutput();
+  SurfaceMesh mesh;
+  const vtkIdType np = t->GetNumberOfPoints();
+  mesh.vertices_mm.reserve(np);
+  for (vtkIdType i = 0; i < np; ++i) mesh.vertices_mm.push_back(to_lps(t->GetPoint(i), options));
+  vtkCellArray* polys = t->GetPolys();
+  mesh.triangles.reserve(polys->GetNumberOfCells());
+  vtkNew<vtkIdList> ids;
+  for (polys->InitTraversal(); polys->GetNextCell(ids);) {
+    if (ids->GetNumberOfIds() != 3) continue;
+    mesh.triangles.push_back({static_cast<int32_t>(ids->GetId(0)), static_cast<int32_t>(ids->GetId(1)),
+                              static_cast<int32_t>(ids->GetId(2))});
+  }
+  vtkDataArray* normals = t->GetPointData()->GetNormals();
+  if (normals && normals->GetNumberOfComponents() == 3 && normals->GetNumberOfTuples() == np) {
+    mesh.normals.reserve(np);
+    for (vtkIdType i = 0; i < np; ++i) {
+      const double* n = normals->GetTuple3(i);
+      mesh.normals.emplace_back(options.from_ras ? -n[0] : n[0], options.from_ras ? -n[1] : n[1], n[2]);
+    }
+  }
+  copy_arrays_in(t->GetPointData(), np, mesh.point_data, normals);
+  // cell arrays survive the triangle filter only for pure triangle input
+  if (t->GetNumberOfCells() == static_cast<vtkIdType>(mesh.triangles.size()))
+    copy_arrays_in(t->GetCellData(), t->GetNumberOfCells(), mesh.cell_data);
+  return mesh;
+}
+
+void write_surface(const SurfaceMesh& mesh, const fs::path& path) {
+  const std::string ext = lower_extension(path);
+  const auto& e = surface_extensions();
+  if (std::find(e.begin(), e.end(), ext) == e.end())
+    throw InputError(path.string(), "cannot write meshes as '" + ext + "'; accepted: " + join(e));
+  vtkNew<vtkPoints> points;
+  points->SetDataTypeToDouble();
+  points->SetNumberOfPoints(static_cast<vtkIdType>(mesh.vertices_mm.size()));
+  for (size_t i = 0; i < mesh.vertices_mm.size(); ++i) points->SetPoint(static_cast<vtkIdType>(i), mesh.vertices_mm[i].data());
+  vtkNew<vtkCellArray> polys;
+  for (const auto& t : mesh.triangles) {
+    for (int32_t v : t)
+      if (v < 0 || static_cast<size_t>(v) >= mesh.vertices_mm.size())
+        throw InputError(path.string(), "triangle index " + std::to_string(v) + " out of range");
+    const vtkIdType ids[3] = {t[0], t[1], t[2]};
+    polys->InsertNextCell(3, ids);
+  }
+  vtkNew<vtkPolyData> poly;
+  poly->SetPoints(points);
+  poly->SetPolys(polys);
+  if (mesh.normals.size() == mesh.vertices_mm.size() && !mesh.normals.empty()) {
+    vtkNew<vtkFloatArray> n;
+    n->SetName("Normals");
+    n->SetNumberOfComponents(3);
+    n->SetNumberOfTuples(static_cast<vtkIdType>(mesh.normals.size()));
+    for (size_t i = 0; i < mesh.normals.size(); ++i) n->SetTuple(static_cast<vtkIdType>(i), mesh.normals[i].data());
+    poly->GetPointData()->SetNormals(n);
+  }
+  copy_arrays_out(mesh.point_data, mesh.vertices_mm.size(), poly->GetPointData());
+  copy_arrays_out(mesh.cell_data, mesh.triangles.size(), poly->GetCellData());
+
+  AtomicOutput out(path);
+  const char* tmp = out.temp_path().c_str();
+  int ok = 0;
+  if (ext == ".stl") {
+    vtkNew<vtkSTLWriter> w;
+    w->SetFileName(tmp);
+    w->SetInputData(poly);
+    w->SetFileTypeToBinary();
+    ok = w->Write();
+  } else if (ext == ".obj") {
+    vtkNew<vtkOBJWriter> w;
+    w->SetFileName(tmp);
+    w->SetInputData(poly);
+    ok = w->Write();
+  } else if (ext == ".ply") {
+    vtkNew<vtkPLYWriter> w;
+    w->SetFileName(tmp);
+    w->SetInputData(poly);
+    w->SetFileTypeToBinary();
+    ok = w->Write();
+  } else if (ext == ".vtp") {
+    vtkNew<vtkXMLPolyDataWriter> w;
+    w->SetFileName(tmp);
+    w->SetInputData(poly);
+    ok = w->Write();
+  } else {
+    vtkNew<vtkPolyDataWriter> w;
+    w->SetFileName(tmp);
+    w->SetInputData(poly);
+    w->SetFileTypeToBinary();
+    ok = w->Write();
+  }
+  if (ok != 1) throw RuntimeError(path.string() + ": cannot write the mesh");
+  out.commit();
+}
+
+// ---- centrelines -----------------------------------------------------------------------------
+
+void write_centreline(const Centreline& c, const fs::path& path) {
+  const std::string ext = lower_extension(path);
+  if (ext != ".vtp" && ext != ".vtk")
+    throw InputError(path.string(), "centrelines are written as .vtp or .vtk, not '" + ext + "'");
+  vtkNew<vtkPoints> points;
+  points->SetDataTypeToDouble();
+  vtkNew<vtkDoubleArray> radius;
+  radius->SetName("MaximumInscribedSphereRadius");
+  for (const auto& n : c.nodes) {
+    points->InsertNextPoint(n.position_mm.data());
+    radius->InsertNextValue(n.radius_mm);
+  }
+  vtkNew<vtkCellArray> lines;
+  vtkNew<vtkIntArray> branch_id;
+  branch_id->SetName("BranchId");
+  vtkNew<vtkStringArray> branch_name;
+  branch_name->SetName("BranchName");
+  for (size_t b = 0; b < c.branches.size(); ++b) {
+    const auto& nodes = c.branches[b].nodes;
+    lines->InsertNextCell(static_cast<int>(nodes.size()));
+    for (int32_t n : nodes) lines->InsertCellPoint(n);
+    branch_id->InsertNextValue(static_cast<int>(b));
+    branch_name->InsertNextValue(c.branches[b].name);
+  }
+  vtkNew<vtkPolyData> poly;
+  poly->SetPoints(points);
+  poly->SetLines(lines);
+  poly->GetPointData()->AddArray(radius);
+  poly->GetCellData()->AddArray(branch_id);
+  poly->GetCellData()->AddArray(branch_name);
+  AtomicOutput out(path);
+  int ok = 0;
+  if (ext == ".vtp") {
+    vtkNew<vtkXMLPolyDataWriter> w;
+    w->SetFileName(out.temp_path().c_str());
+    w->SetInputData(poly);
+    ok = w->Write();
+  } else {
+    vtkNew<vtkPolyDataWriter> w;
+    w->SetFileName(out.temp_path().c_str());
+    w->SetInputData(poly);
+    ok = w->Write();
+  }
+  if (ok != 1) throw RuntimeError(path.string() + ": cannot write the centreline");
+  out.commit();
+}
+
+Centreline read_centreline(const fs::path& path, const MeshReadOptions& options) {
+  const std::string ext = lower_extension(path);
+  if (ext != ".vtp" && ext != ".vtk")
+    throw InputError(path.string(), "centrelines are read from .vtp or .vtk, not '" + ext + "'");
+  auto poly = read_polydata(path, ext);
+  vtkDataArray* radius = poly->GetPointData()->GetArray("MaximumInscribedSphereRadius");
+  if (!radius) radius = poly->GetPointData()->GetArray("Radius");
+  if (!radius)
+    throw InputError(path.string(), "has no MaximumInscribedSphereRadius (or Radius) point array");
+  Centreline c;
+  const vtkIdType np = poly->GetNumberOfPoints();
+  for (vtkIdType i = 0; i < np; ++i) c.add_node(to_lps(poly->GetPoint(i), options), radius->GetTuple1(i) * options.scale_to_mm);
+  auto* names = vtkStringArray::SafeDownCast(poly->GetCellData()->GetAbstractArray("BranchName"));
+  vtkCellArray* lines = poly->GetLines();
+  vtkNew<vtkIdList> ids;
+  vtkIdType cell = 0;
+  for (lines->InitTraversal(); lines->GetNextCell(ids); ++cell) {
+    std::vector<int32_t> nodes;
+    for (vtkIdType k = 0; k < ids->GetNumberOfIds(); ++k) nodes.push_back(static_cast<int32_t>(ids->GetId(k)));
+    if (nodes.size() < 2) continue;
+    // lines come first among the cells of a polydata that has only lines
+    std::string name = names && cell < names->GetNumberOfValues() ? names->GetValue(cell) : "branch_" + std::to_string(cell);
+    c.add_branch(std::move(name), std::move(nodes));
+  }
+  if (c.branches.empty()) throw InputError(path.string(), "has no polyline with two or more points");
+  return c;
+}
+
+}  // namespace vasculab

@@ -2,7 +2,7 @@
 // 3-D scalar volumes in the LPS patient frame. Geometry follows ITK/DICOM: the physical position
 // (mm, LPS) of continuous index (i,j,k) is origin + D * diag(spacing) * (i,j,k), where column c of
 // the 3x3 direction matrix D is the physical direction of index axis c.
-#include <Eigen/Core>
+#include <Eigen/Dense>
 #include <array>
 #include <cstdint>
 #include <string>

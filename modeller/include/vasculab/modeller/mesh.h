@@ -1,6 +1,6 @@
 #pragma once
 // Geometry types with units in millimetres, LPS frame unless a function says otherwise.
-#include <Eigen/Core>
+#include <Eigen/Dense>
 #include <array>
 #include <cstdint>
 #include <map>

@@ -26,7 +26,7 @@ void write_surface(const SurfaceMesh& mesh, const std::filesystem::path& path);
 /// MaximumInscribedSphereRadius (mm), and cell arrays BranchId and BranchName. LPS mm.
 void write_centreline(const Centreline& centreline, const std::filesystem::path& path);
 /// Reads a centreline .vtp/.vtk written by us or by VMTK (polylines with a radius point array;
-/// MaximumInscribedSphereRadius, else Radius). Points shared by several cells become one node.
+/// MaximumInscribedSphereRadius, else Radius): every point becomes a node, every polyline a branch.
 Centreline read_centreline(const std::filesystem::path& path, const MeshReadOptions& options = {});
 
 const std::vector<std::string>& surface_extensions();

@@ -32,3 +32,10 @@ if(NOT TARGET vasculab_itk)
   target_include_directories(vasculab_itk SYSTEM INTERFACE ${ITK_INCLUDE_DIRS})
   target_link_libraries(vasculab_itk INTERFACE ${ITK_LIBRARIES})
 endif()
+
+# GDCM (DICOM scanning and tags), used by dicom.cpp and the DICOM tests.
+if(NOT TARGET vasculab_gdcm)
+  add_library(vasculab_gdcm INTERFACE)
+  target_include_directories(vasculab_gdcm SYSTEM INTERFACE ${GDCM_INCLUDE_DIRS})
+  target_link_libraries(vasculab_gdcm INTERFACE gdcmMSFF gdcmDSED)
+endif()

@@ -32,9 +32,15 @@ vasculab_test_suite(modeller_tests SOURCES
   modeller/vtk_io_test.cpp
   modeller/dicom_test.cpp
   modeller/phantom_test.cpp
-  LIBS vasculab::modeller vasculab_itk)
+  LIBS vasculab::modeller vasculab_itk vasculab_gdcm)
 
 vasculab_test_suite(app_tests SOURCES
   app/cli_test.cpp
   LIBS vasculab::modeller nlohmann_json::nlohmann_json)
 add_dependencies(app_tests vasculab)
+
+# peak memory of reading a 512x512x600 DICOM series (writes ~315 MB of scratch files, ~1 min)
+vasculab_test_suite(dicom_memory_tests SOURCES app/dicom_memory_test.cpp
+  LIBS vasculab_itk nlohmann_json::nlohmann_json)
+target_compile_definitions(dicom_memory_tests PRIVATE VASCULAB_BIN_PATH="$<TARGET_FILE:vasculab>")
+add_dependencies(dicom_memory_tests vasculab)

@@ -23,7 +23,7 @@ deps:
 	if [ -n "$$missing" ]; then \
 	  echo "make deps: installing missing Debian packages:" $$missing; \
 	  $(SUDO) apt-get update -q && \
-	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -q --no-install-recommends $$missing; \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -q $$missing; \
 	else echo "make deps: all Debian packages present"; fi
 
 $(BUILD)/CMakeCache.txt:

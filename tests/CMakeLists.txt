@@ -44,3 +44,6 @@ vasculab_test_suite(dicom_memory_tests SOURCES app/dicom_memory_test.cpp
   LIBS vasculab_itk nlohmann_json::nlohmann_json)
 target_compile_definitions(dicom_memory_tests PRIVATE VASCULAB_BIN_PATH="$<TARGET_FILE:vasculab>")
 add_dependencies(dicom_memory_tests vasculab)
+if(VASCULAB_SANITIZE)
+  target_compile_definitions(dicom_memory_tests PRIVATE VASCULAB_SANITIZED=1)
+endif()

@@ -63,6 +63,9 @@ void write_series(const fs::path& dir) {
 }  // namespace
 
 TEST(DicomMemory, LargeSeriesPeaksBelowTwiceTheVoxelData) {
+#ifdef VASCULAB_SANITIZED
+  GTEST_SKIP() << "peak memory is not meaningful under a sanitizer (shadow memory); run it in a plain build";
+#endif
   const fs::path dir = vasculab::test::scratch_dir() / "series";
   fs::create_directories(dir);
   write_series(dir);

@@ -43,6 +43,7 @@ demo: build
 	$(BUILD)/bin/vasculab phantom --out $(BUILD)/demo/phantom
 	$(BUILD)/bin/vasculab info $(BUILD)/demo/phantom/ct.mha
 	$(BUILD)/bin/vasculab info $(BUILD)/demo/phantom/lumen.mha
+	$(BUILD)/bin/vasculab info $(BUILD)/demo/phantom/centreline.vtp
 
 asan:
 	$(MAKE) test BUILD=build-asan CMAKE_FLAGS="-DVASCULAB_SANITIZE=address -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVASCULAB_BENCH=OFF"

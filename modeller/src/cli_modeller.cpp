@@ -15,7 +15,7 @@
 #include "vasculab/modeller/phantom.h"
 
 namespace fs = std::filesystem;
-using nlohmann::json;
+using json = nlohmann::ordered_json;
 
 namespace vasculab {
 

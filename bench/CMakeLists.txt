@@ -1,4 +1,5 @@
 # Google Benchmark programs; `make bench` builds and runs them. Not part of `make test`.
-add_executable(vasculab_bench bench_main.cpp phantom_bench.cpp image_io_bench.cpp)
+file(GLOB VASCULAB_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
+add_executable(vasculab_bench bench_main.cpp ${VASCULAB_BENCH_SOURCES})
 target_link_libraries(vasculab_bench PRIVATE vasculab::modeller benchmark::benchmark)
 vasculab_warnings(vasculab_bench)

@@ -24,18 +24,14 @@ vasculab_test_suite(common_tests SOURCES
   common/progress_test.cpp
   LIBS vasculab::common)
 
-vasculab_test_suite(modeller_tests SOURCES
-  modeller/image_test.cpp
-  modeller/mesh_test.cpp
-  modeller/mesh_stats_test.cpp
-  modeller/itk_image_io_test.cpp
-  modeller/vtk_io_test.cpp
-  modeller/dicom_test.cpp
-  modeller/phantom_test.cpp
+# one foo_test.cpp per modeller/src/foo.cpp
+file(GLOB VASCULAB_MODELLER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/modeller/*_test.cpp)
+vasculab_test_suite(modeller_tests SOURCES ${VASCULAB_MODELLER_TESTS}
   LIBS vasculab::modeller vasculab_itk vasculab_gdcm)
 
-vasculab_test_suite(app_tests SOURCES
-  app/cli_test.cpp
+# the program as a user runs it: app/cli_test.cpp plus one app/cli_<group>_test.cpp per command group
+file(GLOB VASCULAB_CLI_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/app/cli_*test.cpp)
+vasculab_test_suite(app_tests SOURCES ${VASCULAB_CLI_TESTS}
   LIBS vasculab::modeller nlohmann_json::nlohmann_json)
 add_dependencies(app_tests vasculab)
 

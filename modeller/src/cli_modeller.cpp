@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "cli_common.h"
 #include "vasculab/common/atomic_file.h"
 #include "vasculab/common/error.h"
 #include "vasculab/common/progress.h"
@@ -21,27 +22,8 @@ namespace vasculab {
 
 namespace {
 
-// "a,b,c" -> three numbers; a single number is repeated when `allow_scalar`.
-std::array<double, 3> parse_triplet(const std::string& text, const std::string& option, bool allow_scalar) {
-  std::vector<double> v;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    try {
-      size_t used = 0;
-      v.push_back(std::stod(item, &used));
-      if (used != item.size()) throw std::invalid_argument(item);
-    } catch (const std::exception&) {
-      throw InputError(option, "'" + text + "' is not a number list; expected X,Y,Z" +
-                                   std::string(allow_scalar ? " or a single number" : ""));
-    }
-  }
-  if (v.size() == 1 && allow_scalar) return {v[0], v[0], v[0]};
-  if (v.size() != 3)
-    throw InputError(option, "'" + text + "' has " + std::to_string(v.size()) + " values; expected X,Y,Z" +
-                                 std::string(allow_scalar ? " or a single number" : ""));
-  return {v[0], v[1], v[2]};
-}
+using cli::parse_triplet;
+using cli::progress_style;
 
 json vec_json(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
 
@@ -154,8 +136,6 @@ void print_plain(const json& j) {
     }
   }
 }
-
-Progress::Style progress_style(bool quiet) { return quiet ? Progress::Style::Quiet : Progress::Style::Auto; }
 
 void add_dicom_options(CLI::App* sub, std::string& series, bool& resample) {
   sub->add_option("--series", series, "DICOM folder with several series: the SeriesInstanceUID to read");
@@ -303,6 +283,19 @@ void register_modeller_commands(CLI::App& app) {
   register_info(app);
   register_convert(app);
   register_phantom(app);
+  CLI::App* image = app.add_subcommand("image", "Preprocess volumes: roi, resample, window, morph, measure.");
+  image->require_subcommand(1);
+  cli::register_image_commands(*image);
+  CLI::App* segment = app.add_subcommand(
+      "segment", "Segment vessels: threshold, components, fastmarch, vesselness, hierarchical, splines.");
+  segment->require_subcommand(1);
+  cli::register_segment_basic(*segment);
+  cli::register_segment_vesselness(*segment);
+  cli::register_segment_manual(*segment);
+  CLI::App* edit = app.add_subcommand("edit", "Edit volumes: draw points, lines, splines, meshes and primitives.");
+  edit->require_subcommand(1);
+  cli::register_edit_commands(*edit);
+  cli::register_compare_command(app);
 }
 
 }  // namespace vasculab

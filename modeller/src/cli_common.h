@@ -1,0 +1,57 @@
+#pragma once
+// internal: helpers shared by the modeller's subcommands (option parsing, points, progress).
+#include <CLI/CLI.hpp>
+#include <array>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "vasculab/common/progress.h"
+#include "vasculab/modeller/image.h"
+#include "vasculab/modeller/image_io.h"
+
+namespace vasculab::cli {
+
+/// "a,b,c" -> three numbers; a single number is repeated when `allow_scalar`. Throws InputError
+/// naming `option`.
+std::array<double, 3> parse_triplet(const std::string& text, const std::string& option, bool allow_scalar);
+/// "a,b,c,..." -> exactly `count` numbers (count 0: any number >= 1). Throws InputError naming `option`.
+std::vector<double> parse_numbers(const std::string& text, const std::string& option, size_t count = 0);
+
+/// Points given on the command line three ways: physical LPS mm (`--NAME x,y,z`, the default),
+/// RAS mm as 3D Slicer shows them (`--NAME-ras x,y,z`), or voxel indices (`--NAME-index i,j,k`).
+/// Each option may be repeated.
+struct PointArgs {
+  std::string name;  ///< option stem, e.g. "seed"
+  std::vector<std::string> lps, ras, index;
+};
+/// Registers --NAME, --NAME-ras and --NAME-index on `sub`.
+void add_point_options(CLI::App* sub, PointArgs& args, const std::string& what);
+/// All points of `args` in LPS mm. Each must lie inside the image `g` (InputError naming the
+/// option, the point and the image's physical bounds otherwise) unless `require_inside` is false.
+std::vector<Vec3> resolve_points(const PointArgs& args, const ImageGeometry& g, bool require_inside = true);
+
+/// Progress style from a --quiet flag.
+inline Progress::Style progress_style(bool quiet) { return quiet ? Progress::Style::Quiet : Progress::Style::Auto; }
+
+/// Adds -q,--quiet to `sub`.
+void add_quiet(CLI::App* sub, bool& quiet);
+
+/// Reads an image for a subcommand, reporting progress unless quiet and printing reader notes.
+AnyImage read_input(const std::filesystem::path& path, bool quiet);
+
+/// Converts any image to float32 voxels (for filters that compute in float).
+Image<float> to_float(const AnyImage& image);
+
+/// Writes a binary mask as uint8 with `value` inside (0 outside). `value` must be 1..255.
+void write_mask(const Image<uint8_t>& mask01, const std::filesystem::path& path, int value = 1);
+
+// ---- registration of each subcommand group's members (one file each) -------------------------
+void register_image_commands(CLI::App& image_group);      // cli_image.cpp: roi resample window morph measure
+void register_segment_basic(CLI::App& segment_group);     // cli_segment.cpp: threshold components fastmarch
+void register_segment_vesselness(CLI::App& segment_group);// cli_vesselness.cpp: vesselness
+void register_segment_manual(CLI::App& segment_group);    // cli_manual.cpp: hierarchical splines
+void register_edit_commands(CLI::App& edit_group);        // cli_manual.cpp: draw
+void register_compare_command(CLI::App& app);             // cli_image.cpp: compare
+
+}  // namespace vasculab::cli

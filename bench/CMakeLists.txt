@@ -3,3 +3,4 @@ file(GLOB VASCULAB_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*
 add_executable(vasculab_bench bench_main.cpp ${VASCULAB_BENCH_SOURCES})
 target_link_libraries(vasculab_bench PRIVATE vasculab::modeller benchmark::benchmark)
 vasculab_warnings(vasculab_bench)
+target_link_libraries(vasculab_bench PRIVATE vasculab_itk)

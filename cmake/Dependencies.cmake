@@ -1,7 +1,10 @@
 # every third-party package the project uses, found once. `make deps` installs them on Debian 12.
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(ITK 5.2 REQUIRED COMPONENTS
-  ITKCommon ITKIOImageBase ITKIOGDCM ITKIOMeta ITKIONRRD ITKIONIFTI ITKIOGIPL ITKIOVTK)
+  ITKCommon ITKIOImageBase ITKIOGDCM ITKIOMeta ITKIONRRD ITKIONIFTI ITKIOGIPL ITKIOVTK
+  ITKSmoothing ITKImageGradient ITKAnisotropicSmoothing ITKImageFeature ITKImageFilterBase ITKImageFunction
+  ITKImageGrid ITKImageIntensity ITKTransform ITKThresholding ITKFastMarching ITKConnectedComponents
+  ITKDistanceMap ITKMathematicalMorphology ITKBinaryMathematicalMorphology)
 find_package(VTK 9.1 REQUIRED COMPONENTS
   CommonCore CommonDataModel IOXML IOLegacy IOGeometry IOPLY FiltersCore)
 find_package(CGAL 5.5 REQUIRED)

@@ -210,13 +210,7 @@ void register_convert(CLI::App& app) {
     } else if (is_polydata_with_lines_only(in)) {
       write_centreline(read_centreline(in, mopt), out);
     } else {
-      const std::string ext = lower_extension(out);
-      const auto& w = writable_image_extensions();
-      if (std::find(w.begin(), w.end(), ext) == w.end()) {
-        std::string accepted;
-        for (const auto& e : w) accepted += (accepted.empty() ? "" : ", ") + e;
-        throw InputError(out.string(), "cannot write images as '" + ext + "'; accepted: " + accepted);
-      }
+      require_writable_image_path(out);
       const bool retype = !args->type.empty();
       const PixelType type = retype ? parse_pixel_type(args->type, "--type") : PixelType::Float32;
       Progress progress(progress_style(args->quiet));

@@ -38,6 +38,8 @@
 //   the study and the patient's sex or weight are not listed: nearly every file has them.
 #include "vasculab/modeller/dicom.h"
 
+#include "vasculab/common/strings.h"
+
 #include <gdcmDataSet.h>
 #include <gdcmReader.h>
 #include <gdcmSequenceOfItems.h>
@@ -178,12 +180,6 @@ std::string num(double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.6g", v);
   return buf;
-}
-
-std::string join(const std::vector<std::string>& parts, const std::string& sep) {
-  std::string out;
-  for (size_t i = 0; i < parts.size(); ++i) out += (i ? sep : "") + parts[i];
-  return out;
 }
 
 double median_of(std::vector<double> v) {

@@ -16,6 +16,7 @@
 
 #include "vasculab/common/atomic_file.h"
 #include "vasculab/common/error.h"
+#include "vasculab/common/strings.h"
 #include "vasculab/modeller/dicom.h"
 #include "vasculab/modeller/image_io.h"
 #include "vtk_image_io.h"
@@ -25,12 +26,6 @@ namespace fs = std::filesystem;
 namespace vasculab {
 
 namespace {
-
-std::string join(const std::vector<std::string>& items) {
-  std::string s;
-  for (const auto& i : items) s += (s.empty() ? "" : ", ") + i;
-  return s;
-}
 
 struct FormatIO {
   itk::ImageIOBase::Pointer io;
@@ -252,11 +247,16 @@ AnyImage read_image(const fs::path& path, const ImageReadOptions& options, Image
   return read_with_itk(path, std::move(fio), info);
 }
 
-void write_image(const AnyImage& image, const fs::path& path) {
+void require_writable_image_path(const fs::path& path) {
   const std::string ext = lower_extension(path);
   const auto& w = writable_image_extensions();
   if (std::find(w.begin(), w.end(), ext) == w.end())
     throw InputError(path.string(), "cannot write images as '" + ext + "'; accepted: " + join(w));
+}
+
+void write_image(const AnyImage& image, const fs::path& path) {
+  require_writable_image_path(path);
+  const std::string ext = lower_extension(path);
   const ImageGeometry& g = geometry_of(image);
   if (g.voxel_count() == 0) throw InputError(path.string(), "refusing to write an empty image");
   AtomicOutput out(path);

@@ -37,6 +37,7 @@
 
 #include "vasculab/common/atomic_file.h"
 #include "vasculab/common/error.h"
+#include "vasculab/common/strings.h"
 #include "vasculab/modeller/mesh_io.h"
 #include "vtk_image_io.h"
 
@@ -45,12 +46,6 @@ namespace fs = std::filesystem;
 namespace vasculab {
 
 namespace {
-
-std::string join(const std::vector<std::string>& items) {
-  std::string s;
-  for (const auto& i : items) s += (s.empty() ? "" : ", ") + i;
-  return s;
-}
 
 void require_file(const fs::path& path) {
   std::error_code ec;

@@ -46,6 +46,10 @@ AnyImage read_image(const std::filesystem::path& path, const ImageReadOptions& o
 /// is renamed into place. Throws InputError for an unsupported extension or a missing folder.
 void write_image(const AnyImage& image, const std::filesystem::path& path);
 
+/// Throws InputError naming `path` when write_image cannot write its extension, listing the
+/// accepted ones; lets a command refuse a bad output before doing any work.
+void require_writable_image_path(const std::filesystem::path& path);
+
 /// Extensions (lower case, with the dot) that read_image / write_image accept by name.
 const std::vector<std::string>& readable_image_extensions();
 const std::vector<std::string>& writable_image_extensions();

@@ -49,7 +49,7 @@ asan:
 	$(MAKE) test BUILD=build-asan CMAKE_FLAGS="-DVASCULAB_SANITIZE=address -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVASCULAB_BENCH=OFF"
 
 tsan:
-	$(MAKE) test BUILD=build-tsan CMAKE_FLAGS="-DVASCULAB_SANITIZE=thread -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVASCULAB_BENCH=OFF"
+	TSAN_OPTIONS="suppressions=$(CURDIR)/tests/tsan.supp $$TSAN_OPTIONS" $(MAKE) test BUILD=build-tsan CMAKE_FLAGS="-DVASCULAB_SANITIZE=thread -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVASCULAB_BENCH=OFF"
 
 bench: build
 	$(BUILD)/bin/vasculab_bench

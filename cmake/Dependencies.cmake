@@ -6,7 +6,8 @@ find_package(ITK 5.2 REQUIRED COMPONENTS
   ITKImageGrid ITKImageIntensity ITKTransform ITKThresholding ITKFastMarching ITKConnectedComponents
   ITKDistanceMap ITKMathematicalMorphology ITKBinaryMathematicalMorphology)
 find_package(VTK 9.1 REQUIRED COMPONENTS
-  CommonCore CommonDataModel IOXML IOLegacy IOGeometry IOPLY FiltersCore)
+  CommonCore CommonDataModel IOXML IOLegacy IOGeometry IOPLY FiltersCore
+  FiltersModeling ImagingStencil)
 find_package(CGAL 5.5 REQUIRED)
 find_package(GDCM REQUIRED)
 find_package(CLI11 REQUIRED)

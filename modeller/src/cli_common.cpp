@@ -1,9 +1,12 @@
 #include "cli_common.h"
 
+#include <cmath>
+
 #include <iostream>
 #include <sstream>
 
 #include "vasculab/common/error.h"
+#include "vasculab/modeller/preprocess.h"
 
 namespace vasculab::cli {
 
@@ -107,6 +110,35 @@ void write_mask(const Image<uint8_t>& mask01, const std::filesystem::path& path,
   Image<uint8_t> out(mask01.geometry);
   for (size_t n = 0; n < out.voxels.size(); ++n) out.voxels[n] = mask01.voxels[n] ? static_cast<uint8_t>(value) : 0;
   write_image(out, path);
+}
+
+double units_to_mm(const std::string& units) {
+  if (units == "mm") return 1.0;
+  if (units == "cm") return 10.0;
+  if (units == "m") return 1000.0;
+  throw InputError("--units", "'" + units + "' is not a length unit; accepted: mm, cm, m");
+}
+
+void add_mask_options(CLI::App* sub, MaskArgs& args) {
+  auto* b = sub->add_option("--below", args.below, "inside = voxels whose value is below V (e.g. 0 for a level set)");
+  auto* a = sub->add_option("--above", args.above, "inside = voxels whose value is above V (default: nonzero voxels)");
+  b->excludes(a);
+}
+
+Image<uint8_t> mask_of(const AnyImage& image, const MaskArgs& args) {
+  if (!args.below && !args.above) return nonzero_mask(image);
+  const double level = args.below ? *args.below : *args.above;
+  if (!std::isfinite(level)) throw InputError(args.below ? "--below" : "--above", "must be a finite number");
+  return std::visit(
+      [&](const auto& im) {
+        Image<uint8_t> m(im.geometry, 0);
+        for (size_t n = 0; n < m.voxels.size(); ++n) {
+          const double v = static_cast<double>(im.voxels[n]);
+          m.voxels[n] = (args.below ? v < level : v > level) ? 1 : 0;
+        }
+        return m;
+      },
+      image);
 }
 
 }  // namespace vasculab::cli

@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <array>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,19 @@ Image<float> to_float(const AnyImage& image);
 /// Writes a binary mask as uint8 with `value` inside (0 outside). `value` must be 1..255.
 void write_mask(const Image<uint8_t>& mask01, const std::filesystem::path& path, int value = 1);
 
+/// How a subcommand turns its input volume into a mask: nonzero voxels by default, or voxels
+/// below (`--below V`, e.g. 0 for a level set that is negative inside) or above (`--above V`) a level.
+struct MaskArgs {
+  std::optional<double> below, above;
+};
+/// Registers --below and --above (mutually exclusive) on `sub`.
+void add_mask_options(CLI::App* sub, MaskArgs& args);
+/// The 0/1 mask of `image` as `args` asks.
+Image<uint8_t> mask_of(const AnyImage& image, const MaskArgs& args);
+
+/// Millimetres per unit for --units: mm 1, cm 10, m 1000; InputError("--units") otherwise.
+double units_to_mm(const std::string& units);
+
 // ---- registration of each subcommand group's members (one file each) -------------------------
 void register_image_commands(CLI::App& image_group);      // cli_image.cpp: roi resample window morph measure
 void register_segment_basic(CLI::App& segment_group);     // cli_segment.cpp: threshold components fastmarch
@@ -53,5 +67,8 @@ void register_segment_vesselness(CLI::App& segment_group);// cli_vesselness.cpp:
 void register_segment_manual(CLI::App& segment_group);    // cli_manual.cpp: hierarchical splines
 void register_edit_commands(CLI::App& edit_group);        // cli_manual.cpp: draw
 void register_compare_command(CLI::App& app);             // cli_image.cpp: compare
+void register_skeleton_commands(CLI::App& app);           // cli_skeleton.cpp: skeleton reconstruct
+void register_centreline_command(CLI::App& app);          // cli_centreline.cpp: centreline (extraction)
+void register_centreline_tools(CLI::App& centreline);     // cli_centreline_tools.cpp: info join seeds
 
 }  // namespace vasculab::cli

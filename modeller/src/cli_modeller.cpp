@@ -27,12 +27,7 @@ using cli::progress_style;
 
 json vec_json(const Vec3& v) { return json::array({v.x(), v.y(), v.z()}); }
 
-double mesh_scale(const std::string& units) {
-  if (units == "mm") return 1.0;
-  if (units == "cm") return 10.0;
-  if (units == "m") return 1000.0;
-  throw InputError("--units", "'" + units + "' is not a length unit; accepted: mm, cm, m");
-}
+double mesh_scale(const std::string& units) { return cli::units_to_mm(units); }
 
 bool is_polydata_with_lines_only(const fs::path& path) {
   const std::string ext = lower_extension(path);
@@ -290,6 +285,8 @@ void register_modeller_commands(CLI::App& app) {
   edit->require_subcommand(1);
   cli::register_edit_commands(*edit);
   cli::register_compare_command(app);
+  cli::register_skeleton_commands(app);
+  cli::register_centreline_command(app);
 }
 
 }  // namespace vasculab

@@ -1,5 +1,6 @@
 // `vasculab segment threshold | components | fastmarch`: thin wrappers over segment.h and fastmarch.h.
 #include <chrono>
+#include <fstream>
 #include <cmath>
 #include <iostream>
 #include <memory>
@@ -8,10 +9,13 @@
 #include <sstream>
 
 #include "cli_common.h"
+#include "vasculab/common/atomic_file.h"
 #include "vasculab/common/error.h"
 #include "vasculab/common/progress.h"
 #include "vasculab/modeller/fastmarch.h"
+#include "vasculab/modeller/mesh_io.h"
 #include "vasculab/modeller/segment.h"
+#include "vasculab/modeller/thesis_formats.h"
 
 namespace fs = std::filesystem;
 using json = nlohmann::ordered_json;
@@ -120,9 +124,68 @@ int parse_axis(const std::string& s) {
   throw InputError("--axis", "'" + s + "' is not an orientation; accepted: axial (index axis k), coronal (j), sagittal (i)");
 }
 
+// --seeds FILE: the interior marks of a SEEDS file, the points of a POINTS file or a .vtp/.vtk point
+// set, each checked inside the image (errors name FILE:LINE for the text files)
+std::vector<Vec3> read_seed_points_file(const fs::path& path, const ImageGeometry& g) {
+  std::vector<Vec3> points;
+  std::vector<int> lines;
+  const std::string ext = lower_extension(path);
+  if (ext == ".vtp" || ext == ".vtk") {
+    points = read_point_set(path).points_mm;
+  } else {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw InputError(path.string(), fs::exists(path) ? "cannot open the file for reading" : "no such file");
+    std::ostringstream ss;
+    ss << in.rdbuf();
+    const std::string text = ss.str();
+    // the first word (comments removed) tells the format
+    std::string first;
+    {
+      std::istringstream ls(text);
+      std::string line;
+      while (first.empty() && std::getline(ls, line)) {
+        line = line.substr(0, line.find('#'));
+        for (char& c : line)
+          if (c == ',') c = ' ';
+        std::istringstream ws(line);
+        ws >> first;
+      }
+    }
+    if (first == "SEEDS") {
+      const SeedFile f = parse_seed_text(text, path.string());
+      for (const SeedView& v : f.views)
+        for (size_t k = 0; k < v.points_mm.size(); ++k)
+          if (v.interior[k]) {
+            points.push_back(v.points_mm[k]);
+            lines.push_back(k < v.source_lines.size() ? v.source_lines[k] : 0);
+          }
+    } else if (first == "POINTS") {
+      points = parse_points_text(text, path.string());
+    } else {
+      throw InputError(path.string(), "is neither a SEEDS nor a POINTS file (it starts with '" + first +
+                                          "'); accepted: a thesis SEEDS file (interior marks), a POINTS file, or a "
+                                          ".vtp/.vtk point set");
+    }
+  }
+  if (points.empty()) throw InputError(path.string(), "holds no seed point (SEEDS files: no interior mark)");
+  for (size_t n = 0; n < points.size(); ++n) {
+    const Vec3 ijk = g.physical_to_index(points[n]);
+    for (int a = 0; a < 3; ++a)
+      if (!(ijk[a] >= -0.5 && ijk[a] <= g.size[a] - 0.5)) {
+        std::ostringstream m;
+        m << "seed " << n + 1 << " (" << points[n].x() << "," << points[n].y() << "," << points[n].z()
+          << " mm LPS) lies outside the image (voxel index " << ijk.x() << "," << ijk.y() << "," << ijk.z() << ")";
+        const std::string subject =
+            n < lines.size() && lines[n] > 0 ? path.string() + ":" + std::to_string(lines[n]) : path.string();
+        throw InputError(subject, m.str());
+      }
+  }
+  return points;
+}
+
 void register_fastmarch(CLI::App& group) {
   struct Args {
-    std::string in, out, mode = "3d", axis = "axial", save_speed, speed, save_arrival;
+    std::string in, out, mode = "3d", axis = "axial", save_speed, speed, save_arrival, seeds_file;
     PointArgs seeds{"seed", {}, {}, {}};
     double sigma = 1.0, conductance = 1.0, edge_reach = 3.0;
     int smooth_iterations = 0, value = 1;
@@ -143,6 +206,9 @@ void register_fastmarch(CLI::App& group) {
   sub->add_option("-i,--input", a->in, "input image (CT; any voxel type)")->required();
   sub->add_option("-o,--output", a->out, "output mask (uint8, 1 inside or --value)")->required();
   add_point_options(sub, a->seeds, "seed point inside the wanted vessel");
+  sub->add_option("--seeds", a->seeds_file,
+                  "seed points from a file, with or instead of --seed: a thesis SEEDS file (its interior marks, e.g. "
+                  "from `centreline seeds -o X.txt`), a POINTS file (.points) or a .vtp/.vtk point set; LPS mm");
   sub->add_option("--sigma", a->sigma, "Gaussian sigma of the gradient magnitude, mm (> 0; default 1.0)");
   sub->add_option("--smooth-iterations", a->smooth_iterations,
                   "curvature-anisotropic diffusion iterations before the gradient (default 0: off)");
@@ -182,15 +248,19 @@ void register_fastmarch(CLI::App& group) {
     if (a->mode != "3d" && a->mode != "2d") throw InputError("--mode", "'" + a->mode + "' is not a mode; accepted: 3d, 2d");
     if (!(a->edge_reach >= 0.0)) throw InputError("--edge-reach", "must be >= 0 mm");
     if (a->value < 1 || a->value > 255) throw InputError("--value", std::to_string(a->value) + " is out of range; accepted: 1..255");
-    if (a->seeds.lps.empty() && a->seeds.ras.empty() && a->seeds.index.empty())
-      throw InputError("--seed", "no seed point given; give at least one --seed, --seed-ras or --seed-index");
+    if (a->seeds.lps.empty() && a->seeds.ras.empty() && a->seeds.index.empty() && a->seeds_file.empty())
+      throw InputError("--seed", "no seed point given; give at least one --seed, --seed-ras, --seed-index or --seeds FILE");
     MarchRegion region;
     if (a->mode == "2d") region.axis = parse_axis(a->axis);
 
     Progress progress(progress_style(a->quiet));
     const AnyImage input = read_input(a->in, a->quiet);
     const ImageGeometry& g = geometry_of(input);
-    const std::vector<Vec3> seeds = resolve_points(a->seeds, g, true);
+    std::vector<Vec3> seeds = resolve_points(a->seeds, g, true);
+    if (!a->seeds_file.empty()) {
+      const std::vector<Vec3> more = read_seed_points_file(a->seeds_file, g);
+      seeds.insert(seeds.end(), more.begin(), more.end());
+    }
     if (region.axis >= 0) {
       if (a->slice) {
         region.index = *a->slice;

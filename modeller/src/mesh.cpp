@@ -15,12 +15,13 @@ int32_t Centreline::add_node(const Vec3& position_mm, double radius_mm) {
   return static_cast<int32_t>(nodes.size() - 1);
 }
 
-void Centreline::add_branch(std::string name, std::vector<int32_t> branch_nodes) {
+void Centreline::add_branch(std::string name, std::vector<int32_t> branch_nodes, int32_t parent) {
   VASCULAB_DEMAND(branch_nodes.size() >= 2, "a branch needs at least two nodes");
   for (int32_t n : branch_nodes)
     VASCULAB_DEMAND(n >= 0 && static_cast<size_t>(n) < nodes.size(), "branch node index out of range");
   for (size_t i = 1; i < branch_nodes.size(); ++i) edges.push_back({branch_nodes[i - 1], branch_nodes[i]});
-  branches.push_back({std::move(name), std::move(branch_nodes)});
+  VASCULAB_DEMAND(parent >= -1 && parent < static_cast<int32_t>(branches.size()), "parent branch index out of range");
+  branches.push_back({std::move(name), std::move(branch_nodes), parent});
 }
 
 double Centreline::branch_length_mm(size_t b) const {

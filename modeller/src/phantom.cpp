@@ -614,6 +614,14 @@ Phantom make_phantom(const PhantomOptions& options, Progress* progress) {
       cl.add_branch(std::move(name), std::move(run));
     }
   }
+  // parents: the earlier branch that ends where a branch starts (the previous run of the same
+  // vessel, or the parent vessel's run that ends at the junction)
+  for (size_t b = 0; b < cl.branches.size(); ++b)
+    for (size_t q = 0; q < b; ++q)
+      if (cl.branches[q].nodes.back() == cl.branches[b].nodes.front()) {
+        cl.branches[b].parent = static_cast<int32_t>(q);
+        break;
+      }
   // node radii: the tube radius, except where another vessel comes within reach of the sphere;
   // there the largest inscribed sphere of the union is found numerically
   std::vector<int32_t> numeric;

@@ -1,4 +1,4 @@
-// POINTS, LINES, SPLINES and seed files (grammar in modeller/FORMATS.md).
+// POINTS (optionally with radii), LINES, SPLINES and seed files (grammar in modeller/FORMATS.md).
 #include "vasculab/modeller/thesis_formats.h"
 
 #include <cerrno>
@@ -200,19 +200,39 @@ const char* view_axis_name(int axis) {
   }
 }
 
-std::vector<Vec3> parse_points_text(const std::string& text, const std::string& source) {
+PointsWithRadii parse_points_with_radii_text(const std::string& text, const std::string& source) {
   Reader r = tokenize(text, source);
   const int64_t count = header(r, "POINTS", "point count");
-  std::vector<Vec3> out;
+  PointsWithRadii out;
+  size_t fields = 0;  // 3 or 4, set by the first point
+  int first_line = 0;
   for (int64_t c = 0; c < count; ++c) {
     const Record& rec = r.take("point " + std::to_string(c + 1) + " of " + std::to_string(count));
-    if (rec.tokens.size() != 3)
-      r.fail(rec.line, std::to_string(rec.tokens.size()) + " numbers; a point is x y z (mm)");
-    out.emplace_back(number(r, rec, rec.tokens[0], "x, mm"), number(r, rec, rec.tokens[1], "y, mm"),
-                     number(r, rec, rec.tokens[2], "z, mm"));
+    const size_t n = rec.tokens.size();
+    if (n != 3 && n != 4)
+      r.fail(rec.line, std::to_string(n) + " numbers; a point is x y z (mm) or x y z radius (mm)");
+    if (fields == 0) {
+      fields = n;
+      first_line = rec.line;
+    } else if (n != fields) {
+      r.fail(rec.line, std::to_string(n) + " numbers, but the first point (line " + std::to_string(first_line) +
+                           ") has " + std::to_string(fields) +
+                           "; all points of a file are x y z or all are x y z radius");
+    }
+    out.points_mm.emplace_back(number(r, rec, rec.tokens[0], "x, mm"), number(r, rec, rec.tokens[1], "y, mm"),
+                               number(r, rec, rec.tokens[2], "z, mm"));
+    if (n == 4) {
+      const double radius = number(r, rec, rec.tokens[3], "radius, mm");
+      if (!(radius > 0)) r.fail(rec.line, "radius '" + rec.tokens[3] + "' must be > 0 mm");
+      out.radius_mm.push_back(radius);
+    }
   }
   no_trailing(r, count, "points");
   return out;
+}
+
+std::vector<Vec3> parse_points_text(const std::string& text, const std::string& source) {
+  return parse_points_with_radii_text(text, source).points_mm;
 }
 
 std::vector<ThesisCurve> parse_lines_text(const std::string& text, const std::string& source) {
@@ -264,6 +284,21 @@ std::string format_points(const std::vector<Vec3>& points_mm) {
   return s;
 }
 
+std::string format_points_with_radii(const PointsWithRadii& points) {
+  if (points.radius_mm.empty()) return format_points(points.points_mm);
+  if (points.radius_mm.size() != points.points_mm.size())
+    throw InputError("points", std::to_string(points.radius_mm.size()) + " radii for " +
+                                   std::to_string(points.points_mm.size()) + " points; give none or one per point");
+  std::string s = "POINTS\n" + std::to_string(points.points_mm.size()) + "\n";
+  for (size_t n = 0; n < points.points_mm.size(); ++n) {
+    const double r = points.radius_mm[n];
+    if (!std::isfinite(r) || !(r > 0))
+      throw InputError("point " + std::to_string(n + 1), "radius " + fmt(r) + "; radii must be finite and > 0 mm");
+    s += fmt_point(points.points_mm[n]) + " " + fmt(r) + "\n";
+  }
+  return s;
+}
+
 std::string format_lines(const std::vector<ThesisCurve>& lines) { return format_curves(lines, false); }
 std::string format_splines(const std::vector<ThesisCurve>& splines) { return format_curves(splines, true); }
 
@@ -287,6 +322,9 @@ std::string format_seeds(const SeedFile& seeds) {
 }
 
 std::vector<Vec3> read_points_file(const std::filesystem::path& path) { return parse_points_text(slurp(path), path.string()); }
+PointsWithRadii read_points_with_radii_file(const std::filesystem::path& path) {
+  return parse_points_with_radii_text(slurp(path), path.string());
+}
 std::vector<ThesisCurve> read_lines_file(const std::filesystem::path& path) { return parse_lines_text(slurp(path), path.string()); }
 std::vector<ThesisCurve> read_splines_file(const std::filesystem::path& path) {
   return parse_splines_text(slurp(path), path.string());
@@ -295,6 +333,9 @@ SeedFile read_seed_file(const std::filesystem::path& path) { return parse_seed_t
 
 void write_points_file(const std::filesystem::path& path, const std::vector<Vec3>& points_mm) {
   write_text_file(path, format_points(points_mm));
+}
+void write_points_with_radii_file(const std::filesystem::path& path, const PointsWithRadii& points) {
+  write_text_file(path, format_points_with_radii(points));
 }
 void write_lines_file(const std::filesystem::path& path, const std::vector<ThesisCurve>& lines) {
   write_text_file(path, format_lines(lines));

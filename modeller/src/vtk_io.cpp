@@ -33,11 +33,13 @@
 #include <algorithm>
 #include <fstream>
 #include <map>
+#include <set>
 #include <system_error>
 
 #include "vasculab/common/atomic_file.h"
 #include "vasculab/common/error.h"
 #include "vasculab/common/strings.h"
+#include "vasculab/modeller/centreline_io.h"
 #include "vasculab/modeller/mesh_io.h"
 #include "vtk_image_io.h"
 
@@ -382,9 +384,13 @@ void write_centreline(const Centreline& c, const fs::path& path) {
     points->InsertNextPoint(n.position_mm.data());
     radius->InsertNextValue(n.radius_mm);
   }
+  // one polyline per branch; a junction node is one point shared by its branches
   vtkNew<vtkCellArray> lines;
-  vtkNew<vtkIntArray> branch_id;
+  vtkNew<vtkIntArray> branch_id, parent_id;
   branch_id->SetName("BranchId");
+  parent_id->SetName("ParentBranchId");
+  vtkNew<vtkDoubleArray> length;
+  length->SetName("Length_mm");
   vtkNew<vtkStringArray> branch_name;
   branch_name->SetName("BranchName");
   for (size_t b = 0; b < c.branches.size(); ++b) {
@@ -392,6 +398,8 @@ void write_centreline(const Centreline& c, const fs::path& path) {
     lines->InsertNextCell(static_cast<int>(nodes.size()));
     for (int32_t n : nodes) lines->InsertCellPoint(n);
     branch_id->InsertNextValue(static_cast<int>(b));
+    parent_id->InsertNextValue(c.branches[b].parent);
+    length->InsertNextValue(c.branch_length_mm(b));
     branch_name->InsertNextValue(c.branches[b].name);
   }
   vtkNew<vtkPolyData> poly;
@@ -399,6 +407,8 @@ void write_centreline(const Centreline& c, const fs::path& path) {
   poly->SetLines(lines);
   poly->GetPointData()->AddArray(radius);
   poly->GetCellData()->AddArray(branch_id);
+  poly->GetCellData()->AddArray(parent_id);
+  poly->GetCellData()->AddArray(length);
   poly->GetCellData()->AddArray(branch_name);
   AtomicOutput out(path);
   int ok = 0;
@@ -408,9 +418,11 @@ void write_centreline(const Centreline& c, const fs::path& path) {
     w->SetInputData(poly);
     ok = w->Write();
   } else {
+    // binary: ASCII legacy files keep only about 6 significant digits
     vtkNew<vtkPolyDataWriter> w;
     w->SetFileName(out.temp_path().c_str());
     w->SetInputData(poly);
+    w->SetFileTypeToBinary();
     ok = w->Write();
   }
   if (ok != 1) throw RuntimeError(path.string() + ": cannot write the centreline");
@@ -426,22 +438,68 @@ Centreline read_centreline(const fs::path& path, const MeshReadOptions& options)
   if (!radius) radius = poly->GetPointData()->GetArray("Radius");
   if (!radius)
     throw InputError(path.string(), "has no MaximumInscribedSphereRadius (or Radius) point array");
-  Centreline c;
   const vtkIdType np = poly->GetNumberOfPoints();
-  for (vtkIdType i = 0; i < np; ++i) c.add_node(to_lps(poly->GetPoint(i), options), radius->GetTuple1(i) * options.scale_to_mm);
+  std::vector<Vec3> p(static_cast<size_t>(np));
+  for (vtkIdType i = 0; i < np; ++i) p[i] = to_lps(poly->GetPoint(i), options);
+
+  // weld points within 1e-6 mm (VMTK repeats a junction's point in every branch) into the
+  // lowest-numbered one
+  const std::vector<int32_t> rep = weld_points(p, 1e-6);
+  auto find = [&](vtkIdType a) { return static_cast<vtkIdType>(rep[a]); };
+  Centreline c;
+  std::vector<int32_t> node_of(static_cast<size_t>(np), -1);
+  for (vtkIdType i = 0; i < np; ++i) {
+    const vtkIdType r = find(i);
+    if (node_of[r] < 0) node_of[r] = c.add_node(p[r], radius->GetTuple1(r) * options.scale_to_mm);
+    node_of[i] = node_of[r];
+  }
+
   auto* names = vtkStringArray::SafeDownCast(poly->GetCellData()->GetAbstractArray("BranchName"));
+  vtkDataArray* parents = poly->GetCellData()->GetArray("ParentBranchId");
   vtkCellArray* lines = poly->GetLines();
   vtkNew<vtkIdList> ids;
   vtkIdType cell = 0;
+  // cell arrays count vertices first, then lines
+  const vtkIdType first_line = poly->GetNumberOfVerts();
+  std::vector<vtkIdType> cell_of_branch;
+  std::set<std::pair<int32_t, int32_t>> edges;
   for (lines->InitTraversal(); lines->GetNextCell(ids); ++cell) {
     std::vector<int32_t> nodes;
-    for (vtkIdType k = 0; k < ids->GetNumberOfIds(); ++k) nodes.push_back(static_cast<int32_t>(ids->GetId(k)));
+    for (vtkIdType k = 0; k < ids->GetNumberOfIds(); ++k) {
+      const int32_t n = node_of[ids->GetId(k)];
+      if (nodes.empty() || nodes.back() != n) nodes.push_back(n);  // welded repeats
+    }
     if (nodes.size() < 2) continue;
-    // lines come first among the cells of a polydata that has only lines
-    std::string name = names && cell < names->GetNumberOfValues() ? names->GetValue(cell) : "branch_" + std::to_string(cell);
-    c.add_branch(std::move(name), std::move(nodes));
+    const vtkIdType cd = first_line + cell;
+    std::string name = names && cd < names->GetNumberOfValues() ? names->GetValue(cd) : "branch_" + std::to_string(c.branches.size());
+    for (size_t k = 1; k < nodes.size(); ++k)
+      if (edges.emplace(std::min(nodes[k - 1], nodes[k]), std::max(nodes[k - 1], nodes[k])).second)
+        c.edges.push_back({nodes[k - 1], nodes[k]});
+    c.branches.push_back({std::move(name), std::move(nodes), -1});
+    cell_of_branch.push_back(cd);
   }
   if (c.branches.empty()) throw InputError(path.string(), "has no polyline with two or more points");
+  const int32_t nb = static_cast<int32_t>(c.branches.size());
+  if (parents && parents->GetNumberOfTuples() >= first_line + cell) {
+    // our files: ParentBranchId counts branches as written (cells with fewer than 2 points are
+    // never written, so ids match)
+    for (int32_t b = 0; b < nb; ++b) {
+      const double v = parents->GetTuple1(cell_of_branch[b]);
+      const int32_t pb = static_cast<int32_t>(v);
+      if (!(v == pb) || pb < -1 || pb >= nb || pb == b)
+        throw InputError(path.string(), "ParentBranchId of branch " + std::to_string(b) + " is " + std::to_string(v) +
+                                            "; accepted: -1 or another branch id 0.." + std::to_string(nb - 1));
+      c.branches[b].parent = pb;
+    }
+  } else {
+    // no parents stored (VMTK): the earlier branch that holds a branch's first node
+    for (int32_t b = 0; b < nb; ++b) {
+      const int32_t first = c.branches[b].nodes.front();
+      for (int32_t e = 0; e < b && c.branches[b].parent < 0; ++e)
+        if (std::find(c.branches[e].nodes.begin(), c.branches[e].nodes.end(), first) != c.branches[e].nodes.end())
+          c.branches[b].parent = e;
+    }
+  }
   return c;
 }
 

@@ -3,6 +3,8 @@
 
 #include <unistd.h>
 
+#include <fstream>
+
 #include <nlohmann/json.hpp>
 
 #include "test_support.h"
@@ -163,6 +165,45 @@ TEST(CliSegment, ThresholdAndComponents) {
   const AnyImage kept = read_image(two);
   EXPECT_EQ(pixel_type_of(kept), PixelType::Int16);
   EXPECT_EQ(value_range(kept)[0], -1000.0);
+}
+
+
+TEST(CliSegment, FastmarchSeedsFromFiles) {
+  static Cleanup cleanup;
+  const fs::path scratch = test::scratch_dir();
+  const std::string ct = shell_quote((phantom_dir() / "ct.mha").string());
+  const fs::path ref = scratch / "ref.mha", pts = scratch / "s.points", marks = scratch / "s.txt", far = scratch / "far.txt";
+  auto r = run_vasculab("segment fastmarch -q -i " + ct + " -o " + shell_quote(ref.string()) + " --seed 8,1,136");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const Image<uint8_t> expected = read_mask(ref);
+  // the same seed from a POINTS file, and as the one interior mark of a SEEDS file (the exterior
+  // mark is not a seed): the same mask
+  {
+    std::ofstream(pts) << "POINTS 1\n8 1 136\n";
+    std::ofstream(marks) << "SEEDS 1\n# from a centreline\nVIEW 3d 2\n-40 -40 100 0\n8 1 136 1\n";
+    std::ofstream(far) << "SEEDS 1\nVIEW 3d 2\n8 1 136 1\n8 1 9000 1\n";
+  }
+  for (const fs::path& f : {pts, marks}) {
+    const fs::path out = scratch / (f.filename().string() + ".mha");
+    r = run_vasculab("segment fastmarch -q -i " + ct + " -o " + shell_quote(out.string()) + " --seeds " +
+                     shell_quote(f.string()));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_EQ(read_mask(out).voxels, expected.voxels) << f;
+  }
+  // a seed outside the image names its file and line
+  r = run_vasculab("segment fastmarch -q -i " + ct + " -o " + shell_quote((scratch / "x.mha").string()) + " --seeds " +
+                   shell_quote(far.string()));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find(far.string() + ":4: seed 2"), std::string::npos) << r.err;
+  // neither format, or missing
+  r = run_vasculab("segment fastmarch -q -i " + ct + " -o " + shell_quote((scratch / "x.mha").string()) + " --seeds " +
+                   shell_quote(ref.string()));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("neither a SEEDS nor a POINTS file"), std::string::npos) << r.err;
+  r = run_vasculab("segment fastmarch -q -i " + ct + " -o " + shell_quote((scratch / "x.mha").string()) + " --seeds " +
+                   shell_quote((scratch / "none.points").string()));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("none.points"), std::string::npos) << r.err;
 }
 
 }  // namespace

@@ -59,6 +59,44 @@ TEST(ThesisFormats, PointsErrorsNameTheLine) {
   expect_error([] { read_points_file("/nonexistent/p.txt"); }, "/nonexistent/p.txt", "cannot open");
 }
 
+TEST(ThesisFormats, PointsWithRadiiRoundTripBitForBit) {
+  PointsWithRadii p;
+  p.points_mm = {{1.5, -2.25, 3.0}, {0.1, 1e-300, -123456.789}};
+  p.radius_mm = {1.0 / 3.0, 7.25};
+  const auto dir = test::scratch_dir();
+  write_points_with_radii_file(dir / "r.txt", p);
+  const PointsWithRadii back = read_points_with_radii_file(dir / "r.txt");
+  EXPECT_EQ(back.points_mm, p.points_mm);
+  EXPECT_EQ(back.radius_mm, p.radius_mm);
+  // the 3-field readers take the positions of a 4-field file
+  EXPECT_EQ(read_points_file(dir / "r.txt"), p.points_mm);
+  // a 3-field file reads with no radii; format without radii is the plain POINTS format
+  const PointsWithRadii plain = parse_points_with_radii_text("POINTS 2\n1 2 3\n4,5,6\n", "f");
+  EXPECT_EQ(plain.points_mm.size(), 2u);
+  EXPECT_TRUE(plain.radius_mm.empty());
+  EXPECT_EQ(format_points_with_radii(plain), format_points(plain.points_mm));
+  EXPECT_EQ(parse_points_with_radii_text("POINTS\n1\n1 2 3 0.5 # a sphere\n", "f").radius_mm,
+            std::vector<double>{0.5});
+}
+
+TEST(ThesisFormats, PointsWithRadiiErrorsNameTheLine) {
+  expect_error([] { parse_points_with_radii_text("POINTS 2\n1 2 3 4\n# c\n1 2 3\n", "f"); }, "f:4",
+               "first point (line 2) has 4");
+  expect_error([] { parse_points_with_radii_text("POINTS 2\n1 2 3\n1 2 3 4\n", "f"); }, "f:3",
+               "all points of a file are x y z or all are x y z radius");
+  expect_error([] { parse_points_text("POINTS 2\n1 2 3\n1 2 3 4\n", "f"); }, "f:3", "has 3");
+  expect_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 0\n", "f"); }, "f:2", "must be > 0");
+  expect_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 -2\n", "f"); }, "f:2", "must be > 0");
+  expect_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 inf\n", "f"); }, "f:2", "finite");
+  expect_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 4 5\n", "f"); }, "f:2", "x y z radius");
+  PointsWithRadii bad;
+  bad.points_mm = {{0, 0, 0}, {1, 1, 1}};
+  bad.radius_mm = {1};
+  expect_error([&] { format_points_with_radii(bad); }, "points", "none or one per point");
+  bad.radius_mm = {1, 0};
+  expect_error([&] { format_points_with_radii(bad); }, "point 2", "finite and > 0");
+}
+
 TEST(ThesisFormats, LinesRoundTripWithAndWithoutValues) {
   std::vector<ThesisCurve> lines(2);
   lines[0].points_mm = {{0, 0, 0}, {1.25, 2, 3}, {-4, 5.5, 6}};

@@ -62,6 +62,7 @@ struct Centreline {
   struct Branch {
     std::string name;
     std::vector<int32_t> nodes;   ///< node indices, ordered from the proximal to the distal end
+    int32_t parent = -1;          ///< index of the branch this one leaves from; -1 for a root branch
   };
   std::vector<Node> nodes;
   std::vector<std::array<int32_t, 2>> edges;
@@ -70,7 +71,8 @@ struct Centreline {
   /// Adds a node and returns its index.
   int32_t add_node(const Vec3& position_mm, double radius_mm);
   /// Adds a branch through `nodes` (at least two), creating the edges between consecutive nodes.
-  void add_branch(std::string name, std::vector<int32_t> nodes);
+  /// `parent` is the index of the branch it leaves from (-1: a root branch).
+  void add_branch(std::string name, std::vector<int32_t> nodes, int32_t parent = -1);
   /// Length of branch `b` in mm.
   double branch_length_mm(size_t b) const;
 };

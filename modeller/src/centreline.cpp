@@ -1,0 +1,544 @@
+#include "vasculab/modeller/centreline.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+#include "vasculab/common/error.h"
+#include "vasculab/common/progress.h"
+#include "vasculab/modeller/centreline_tools.h"
+
+namespace vasculab {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+/// continuous-index access to a volume's voxels (physical positions through the direction matrix)
+struct Grid {
+  const ImageGeometry& g;
+  Mat3 to_index;
+  Vec3 origin;
+  double h_min, h_max;
+
+  explicit Grid(const ImageGeometry& geometry)
+      : g(geometry),
+        to_index(geometry.index_to_physical_matrix().inverse()),
+        origin(geometry.origin_mm),
+        h_min(geometry.spacing_mm.minCoeff()),
+        h_max(geometry.spacing_mm.maxCoeff()) {}
+
+  Vec3 index_of(const Vec3& p_mm) const { return to_index * (p_mm - origin); }
+  /// the continuous index lies within the voxels' centres hull (where trilinear needs no clamping)
+  bool covers(const Vec3& ijk) const {
+    for (int a = 0; a < 3; ++a)
+      if (ijk[a] < -1e-6 || ijk[a] > static_cast<double>(g.size[a] - 1) + 1e-6) return false;
+    return true;
+  }
+  /// trilinear interpolation of `v` at continuous index `ijk`, clamped to the image
+  template <class T>
+  double trilinear(const std::vector<T>& v, const Vec3& ijk) const {
+    int64_t i0[3];
+    double f[3];
+    for (int a = 0; a < 3; ++a) {
+      const double c = std::clamp(ijk[a], 0.0, static_cast<double>(g.size[a] - 1));
+      i0[a] = std::min<int64_t>(static_cast<int64_t>(std::floor(c)), std::max<int64_t>(g.size[a] - 2, 0));
+      f[a] = g.size[a] > 1 ? c - static_cast<double>(i0[a]) : 0.0;
+    }
+    double sum = 0.0;
+    for (int dz = 0; dz < 2; ++dz)
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 2; ++dx) {
+          const int64_t i = std::min(i0[0] + dx, g.size[0] - 1);
+          const int64_t j = std::min(i0[1] + dy, g.size[1] - 1);
+          const int64_t k = std::min(i0[2] + dz, g.size[2] - 1);
+          const double w = (dx ? f[0] : 1.0 - f[0]) * (dy ? f[1] : 1.0 - f[1]) * (dz ? f[2] : 1.0 - f[2]);
+          if (w != 0.0) sum += w * static_cast<double>(v[g.offset(i, j, k)]);
+        }
+    return sum;
+  }
+  /// the voxel nearest `p_mm` is inside the mask (false outside the image)
+  bool inside(const std::vector<uint8_t>& mask, const Vec3& p_mm) const {
+    const Vec3 c = index_of(p_mm);
+    const int64_t i = std::llround(c[0]), j = std::llround(c[1]), k = std::llround(c[2]);
+    return g.contains(i, j, k) && mask[g.offset(i, j, k)] != 0;
+  }
+};
+
+/// Moves `p` towards the centroid of the lumen's cross-section in the plane normal to `t`: rays
+/// from p in the plane find the sub-voxel boundary (0.5 level of the interpolated mask); the region
+/// they bound is star-shaped from p and its centroid is sum(2/3 l^3 u) / sum(l^2). Rays are capped
+/// at `cap_mm`; a ray that leaves the image voids itself and its opposite, so a cross-section cut
+/// by the image border stays unbiased. Returns false when p is outside the lumen.
+bool recentre_point(const Grid& grid, const std::vector<uint8_t>& mask, Vec3& p, const Vec3& t, double cap_mm) {
+  constexpr int kRays = 48;
+  const Vec3 tn = t.normalized();
+  Vec3 u = tn.unitOrthogonal();
+  Vec3 v = tn.cross(u);
+  if (grid.trilinear(mask, grid.index_of(p)) < 0.5) return false;
+  const double step = grid.h_min / 4.0;
+  double len[kRays];
+  bool known[kRays];
+  for (int r = 0; r < kRays; ++r) {
+    const double a = 2.0 * kPi * r / kRays;
+    const Vec3 dir = std::cos(a) * u + std::sin(a) * v;
+    known[r] = true;
+    len[r] = cap_mm;
+    double prev_s = 0.0, prev_m = 1.0;
+    for (double s = step; s <= cap_mm; s += step) {
+      const Vec3 c = grid.index_of(p + s * dir);
+      if (!grid.covers(c)) {
+        known[r] = false;
+        break;
+      }
+      const double m = grid.trilinear(mask, c);
+      if (m < 0.5) {
+        len[r] = prev_s + (s - prev_s) * (prev_m - 0.5) / std::max(prev_m - m, 1e-12);
+        break;
+      }
+      prev_s = s;
+      prev_m = m;
+    }
+  }
+  // a branch opening in the cross-section makes a few rays long: clip every ray to 1.15x the
+  // median so an opening cannot drag the centroid into the side vessel
+  {
+    double sorted[kRays];
+    int n = 0;
+    for (int r = 0; r < kRays; ++r)
+      if (known[r]) sorted[n++] = len[r];
+    if (n > 0) {
+      std::nth_element(sorted, sorted + n / 2, sorted + n);
+      const double clip = 1.15 * sorted[n / 2];
+      for (int r = 0; r < kRays; ++r) len[r] = std::min(len[r], clip);
+    }
+  }
+  Vec3 num = Vec3::Zero();
+  double den = 0.0;
+  for (int r = 0; r < kRays / 2; ++r) {
+    const int o = r + kRays / 2;
+    if (!known[r] || !known[o]) continue;
+    for (int q : {r, o}) {
+      const double a = 2.0 * kPi * q / kRays;
+      const Vec3 dir = std::cos(a) * u + std::sin(a) * v;
+      num += (2.0 / 3.0) * len[q] * len[q] * len[q] * dir;
+      den += len[q] * len[q];
+    }
+  }
+  if (den <= 0.0) return true;
+  Vec3 offset = num / den;
+  const double limit = grid.h_max;
+  if (offset.norm() > limit) offset *= limit / offset.norm();
+  const Vec3 moved = p + offset;
+  if (grid.trilinear(mask, grid.index_of(moved)) >= 0.5) p = moved;
+  return true;
+}
+
+/// Radius of the largest sphere centred at p_mm that holds no background voxel centre: the exact
+/// distance from p to the nearest background voxel centre (the continuous form of the distance
+/// map, which trilinear interpolation underestimates off the grid). `guess_mm` is the
+/// interpolated distance map at p; the search box reaches it plus two voxels. Voxels outside the
+/// image count as background only when `border_is_background`.
+double radius_at(const Grid& grid, const std::vector<uint8_t>& mask, const Vec3& p_mm, double guess_mm,
+                 bool border_is_background) {
+  const ImageGeometry& g = grid.g;
+  const Vec3 c = grid.index_of(p_mm);
+  const Mat3 m = g.index_to_physical_matrix();
+  const double reach = guess_mm + 2.0 * grid.h_max;
+  int64_t lo[3], hi[3];
+  for (int a = 0; a < 3; ++a) {
+    const double span = reach / g.spacing_mm[a];
+    lo[a] = static_cast<int64_t>(std::floor(c[a] - span));
+    hi[a] = static_cast<int64_t>(std::ceil(c[a] + span));
+    if (!border_is_background) {
+      lo[a] = std::max<int64_t>(lo[a], 0);
+      hi[a] = std::min<int64_t>(hi[a], g.size[a] - 1);
+    } else {
+      lo[a] = std::max<int64_t>(lo[a], -1);
+      hi[a] = std::min<int64_t>(hi[a], g.size[a]);
+    }
+  }
+  double best2 = reach * reach;
+  for (int64_t k = lo[2]; k <= hi[2]; ++k)
+    for (int64_t j = lo[1]; j <= hi[1]; ++j)
+      for (int64_t i = lo[0]; i <= hi[0]; ++i) {
+        if (g.contains(i, j, k) && mask[g.offset(i, j, k)] != 0) continue;
+        const Vec3 d = m * (Vec3(static_cast<double>(i), static_cast<double>(j), static_cast<double>(k)) - c);
+        best2 = std::min(best2, d.squaredNorm());
+      }
+  return std::sqrt(best2);
+}
+
+/// one Laplacian step (weight 0.5) on the interior points of a polyline
+void smooth_once(std::vector<Vec3>& pts) {
+  if (pts.size() < 3) return;
+  std::vector<Vec3> next = pts;
+  for (size_t i = 1; i + 1 < pts.size(); ++i) next[i] = pts[i] + 0.5 * (0.5 * (pts[i - 1] + pts[i + 1]) - pts[i]);
+  pts.swap(next);
+}
+
+/// points every ~spacing along the polyline (first and last kept), radii interpolated linearly
+void resample(const std::vector<Vec3>& in, const std::vector<double>& rin, double spacing, std::vector<Vec3>& out,
+              std::vector<double>& rout) {
+  out.clear();
+  rout.clear();
+  std::vector<double> s(in.size(), 0.0);
+  for (size_t i = 1; i < in.size(); ++i) s[i] = s[i - 1] + (in[i] - in[i - 1]).norm();
+  const double total = s.back();
+  const int pieces = std::max(1, static_cast<int>(std::lround(total / spacing)));
+  size_t seg = 0;
+  for (int n = 0; n <= pieces; ++n) {
+    const double at = total * n / pieces;
+    while (seg + 2 < in.size() && s[seg + 1] < at) ++seg;
+    const double len = s[seg + 1] - s[seg];
+    const double f = len > 0.0 ? std::clamp((at - s[seg]) / len, 0.0, 1.0) : 0.0;
+    out.push_back(in[seg] + f * (in[seg + 1] - in[seg]));
+    rout.push_back(rin[seg] + f * (rin[seg + 1] - rin[seg]));
+  }
+  out.front() = in.front();
+  out.back() = in.back();
+  rout.front() = rin.front();
+  rout.back() = rin.back();
+}
+
+/// what refine() may use: a mask and its distance map (both or neither), a surface for radii
+struct Lumen {
+  const Image<uint8_t>* mask = nullptr;
+  const Image<float>* distance = nullptr;
+  const SurfaceMesh* surface = nullptr;
+};
+
+/// Resamples, smooths and recentres every branch of the graph centreline `c`; junction nodes stay
+/// where the graph put them and remain shared. Radii are measured at the final points.
+Centreline refine(const Centreline& c, const CentrelineOptions& options, const Lumen& lumen, double spacing,
+                  Progress& progress) {
+  const CentrelineGraph graph = graph_of(c);
+  const std::vector<int> degree = node_degrees(graph);
+  std::optional<Grid> grid;
+  if (lumen.mask) grid.emplace(lumen.mask->geometry);
+
+  Centreline out;
+  std::vector<int32_t> shared(c.nodes.size(), -1);  // output id of each branch-end node of `c`
+  auto end_node = [&](int32_t id, const Vec3& p) {
+    if (shared[static_cast<size_t>(id)] < 0) shared[static_cast<size_t>(id)] = out.add_node(p, c.nodes[static_cast<size_t>(id)].radius_mm);
+    return shared[static_cast<size_t>(id)];
+  };
+  // ends (degree 1) are recentred with their branch; the position they get is decided there
+  std::vector<Vec3> end_position(c.nodes.size());
+  for (size_t i = 0; i < c.nodes.size(); ++i) end_position[i] = c.nodes[i].position_mm;
+
+  struct Work {
+    std::vector<Vec3> p;
+    std::vector<double> r;
+  };
+  std::vector<Work> work(c.branches.size());
+  for (size_t b = 0; b < c.branches.size(); ++b) {
+    progress.update(0.8 * static_cast<double>(b) / static_cast<double>(c.branches.size()));
+    const auto& ids = c.branches[b].nodes;
+    std::vector<Vec3> p;
+    std::vector<double> r;
+    for (int32_t id : ids) {
+      p.push_back(c.nodes[static_cast<size_t>(id)].position_mm);
+      r.push_back(c.nodes[static_cast<size_t>(id)].radius_mm);
+    }
+    Work& w = work[b];
+    resample(p, r, spacing, w.p, w.r);
+    for (int it = 0; it < options.smooth_iterations; ++it) smooth_once(w.p);
+    const bool closed = ids.front() == ids.back();
+    if (grid && options.recentre && options.smooth_iterations > 0) {
+      const size_t n = w.p.size();
+      const int32_t first = ids.front(), last = ids.back();
+      const bool first_free = !closed && degree[static_cast<size_t>(first)] == 1;
+      const bool last_free = !closed && degree[static_cast<size_t>(last)] == 1;
+      // a side branch's points inside its parent's lumen (near the junction) have no cross-section
+      // of their own: they keep their smoothed skeletal positions. A vessel that continues through
+      // the junction (about the junction's radius) is recentred right up to it.
+      auto junction_near = [&](const Vec3& q, double rq) {
+        for (int32_t id : {first, last}) {
+          if (degree[static_cast<size_t>(id)] < 3) continue;
+          const Vec3& pj = c.nodes[static_cast<size_t>(id)].position_mm;
+          // the distance map, not the merged (enclosing, inflated) radius of the graph node
+          const double rj = grid->trilinear(lumen.distance->voxels, grid->index_of(pj));
+          const double reach = rq < 0.75 * rj ? rj + rq : grid->h_max;
+          if ((q - pj).norm() < reach) return true;
+        }
+        return false;
+      };
+      for (int pass = 0; pass < 3; ++pass) {
+        for (size_t i = 0; i < n; ++i) {
+          if (i == 0 && !first_free) continue;
+          if (i + 1 == n && !last_free) continue;
+          Vec3 t = i == 0 ? w.p[1] - w.p[0] : i + 1 == n ? w.p[n - 1] - w.p[n - 2] : w.p[i + 1] - w.p[i - 1];
+          if (t.norm() < 1e-9) continue;
+          const double rq = std::max(grid->trilinear(lumen.distance->voxels, grid->index_of(w.p[i])), grid->h_min);
+          if (junction_near(w.p[i], rq)) continue;
+          // an end on the image border (a vessel cut by the field of view): its cross-section is
+          // the border slice itself, and it stays on that slice
+          int face_axis = -1;
+          double face_index = 0.0;
+          if (i == 0 || i + 1 == n) {
+            const Vec3 c = grid->index_of(w.p[i]);
+            for (int ax = 0; ax < 3 && face_axis < 0; ++ax) {
+              const double last = static_cast<double>(lumen.mask->geometry.size[ax] - 1);
+              if (lumen.mask->geometry.size[ax] < 2) continue;
+              if (c[ax] < 0.75) face_axis = ax, face_index = 0.0;
+              else if (c[ax] > last - 0.75) face_axis = ax, face_index = last;
+            }
+            if (face_axis >= 0) {
+              Vec3 snapped = c;
+              snapped[face_axis] = face_index;
+              w.p[i] = lumen.mask->geometry.index_to_physical(snapped);
+              t = lumen.mask->geometry.direction.col(face_axis);
+            }
+          }
+          recentre_point(*grid, lumen.mask->voxels, w.p[i], t, 2.0 * rq + 2.0 * grid->h_max);
+          if (face_axis >= 0) {
+            Vec3 c = grid->index_of(w.p[i]);
+            c[face_axis] = face_index;
+            w.p[i] = lumen.mask->geometry.index_to_physical(c);
+          }
+        }
+        // a light smoothing between passes keeps the recentred points a smooth curve
+        if (n >= 3) {
+          std::vector<Vec3> keep_ends{w.p.front(), w.p.back()};
+          smooth_once(w.p);
+          w.p.front() = keep_ends[0];
+          w.p.back() = keep_ends[1];
+        }
+      }
+    }
+  }
+
+  // every point inside the lumen: a point the smoothing pushed out goes back to the nearest
+  // skeletal node of its branch
+  for (size_t b = 0; b < c.branches.size(); ++b) {
+    Work& w = work[b];
+    if (!grid) continue;
+    for (Vec3& q : w.p) {
+      if (grid->inside(lumen.mask->voxels, q)) continue;
+      double best = std::numeric_limits<double>::infinity();
+      Vec3 to = q;
+      for (int32_t id : c.branches[b].nodes) {
+        const Vec3& s = c.nodes[static_cast<size_t>(id)].position_mm;
+        if ((s - q).norm() < best && grid->inside(lumen.mask->voxels, s)) {
+          best = (s - q).norm();
+          to = s;
+        }
+      }
+      q = to;
+    }
+  }
+  // free ends take the position their branch gave them
+  for (size_t b = 0; b < c.branches.size(); ++b) {
+    const auto& ids = c.branches[b].nodes;
+    if (ids.front() == ids.back()) continue;
+    if (degree[static_cast<size_t>(ids.front())] == 1) end_position[static_cast<size_t>(ids.front())] = work[b].p.front();
+    if (degree[static_cast<size_t>(ids.back())] == 1) end_position[static_cast<size_t>(ids.back())] = work[b].p.back();
+  }
+
+  // assemble: branch ends shared, interior points new
+  for (size_t b = 0; b < c.branches.size(); ++b) {
+    const auto& br = c.branches[b];
+    Work& w = work[b];
+    std::vector<int32_t> ids;
+    const int32_t first = br.nodes.front(), last = br.nodes.back();
+    ids.push_back(end_node(first, end_position[static_cast<size_t>(first)]));
+    for (size_t i = 1; i + 1 < w.p.size(); ++i) ids.push_back(out.add_node(w.p[i], w.r[i]));
+    ids.push_back(end_node(last, end_position[static_cast<size_t>(last)]));
+    if (ids.size() == 2 && ids[0] == ids[1]) continue;  // a degenerate cycle
+    out.add_branch(br.name, std::move(ids), br.parent);
+  }
+
+  // radii at the final points
+  std::vector<Vec3> positions;
+  for (const auto& n : out.nodes) positions.push_back(n.position_mm);
+  if (lumen.surface) {
+    const std::vector<double> d = distance_to_surface_mm(*lumen.surface, positions);
+    for (size_t i = 0; i < out.nodes.size(); ++i) out.nodes[i].radius_mm = d[i];
+  } else if (grid) {
+    for (size_t i = 0; i < out.nodes.size(); ++i) {
+      const double guess = grid->trilinear(lumen.distance->voxels, grid->index_of(positions[i]));
+      out.nodes[i].radius_mm =
+          radius_at(*grid, lumen.mask->voxels, positions[i], guess, options.skeleton.border_is_background);
+    }
+  }
+  progress.update(1.0);
+  return out;
+}
+
+int32_t root_node_of(const CentrelineGraph& graph, const CentrelineOptions& options) {
+  if (!options.root_mm) return -1;
+  int32_t best = -1;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i < graph.nodes.size(); ++i) {
+    const double d = (graph.nodes[i].position_mm - *options.root_mm).norm();
+    if (d < best_d) {
+      best_d = d;
+      best = static_cast<int32_t>(i);
+    }
+  }
+  return best;
+}
+
+void check_options(const CentrelineOptions& options) {
+  if (!(options.spacing_mm >= 0.0) || !std::isfinite(options.spacing_mm))
+    throw InputError("--spacing", "must be a finite number of mm >= 0 (0: the smallest voxel spacing)");
+  if (options.smooth_iterations < 0 || options.smooth_iterations > 1000)
+    throw InputError("--smooth", std::to_string(options.smooth_iterations) + " is out of range; accepted: 0..1000");
+}
+
+Centreline extract(const SkeletalPoints& sk, const CentrelineOptions& options, const Lumen& lumen, double spacing,
+                   Progress& progress) {
+  progress.begin("centreline graph");
+  CentrelineGraphHints hints;
+  std::optional<Grid> grid;
+  if (lumen.mask) {
+    grid.emplace(lumen.mask->geometry);
+    const ImageGeometry& g = lumen.mask->geometry;
+    // skeletal points on the image border: the vessel goes on outside (unless the border is
+    // background, where no ridge reaches it)
+    if (!options.skeleton.border_is_background && sk.index.size() == sk.points_mm.size()) {
+      hints.open_end.assign(sk.points_mm.size(), 0);
+      for (size_t i = 0; i < sk.index.size(); ++i)
+        for (int a = 0; a < 3; ++a)
+          if (g.size[a] > 1 && (sk.index[i][a] == 0 || sk.index[i][a] == g.size[a] - 1)) hints.open_end[i] = 1;
+    }
+    // spheres that do not overlap are still one vessel when the segment between them is lumen
+    // (a sparse skeleton along a tapering vessel has few local maxima)
+    const Grid* gp = &*grid;
+    const std::vector<uint8_t>* mask = &lumen.mask->voxels;
+    hints.linked = [gp, mask](const Vec3& a, const Vec3& b) {
+      const double len = (b - a).norm();
+      const int steps = std::max(1, static_cast<int>(std::ceil(len / (0.5 * gp->h_min))));
+      for (int s = 0; s <= steps; ++s)
+        if (!gp->inside(*mask, a + (b - a) * (static_cast<double>(s) / steps))) return false;
+      return true;
+    };
+  }
+  const CentrelineGraph graph = build_centreline_graph(sk.points_mm, sk.radius_mm, options.graph, nullptr, &hints);
+  progress.end();
+  if (graph.edges.empty())
+    throw InputError("mask", "no centreline: the skeletal points do not form a part long enough to keep (" +
+                                 std::to_string(sk.points_mm.size()) + " points)");
+  const Centreline coarse = centreline_from_graph(graph, root_node_of(graph, options));
+  progress.begin("refining branches");
+  Centreline fine = refine(coarse, options, lumen, spacing, progress);
+  progress.end();
+  return fine;
+}
+
+}  // namespace
+
+Centreline centreline_from_mask(const Image<uint8_t>& mask, const CentrelineOptions& options, const SurfaceMesh* surface,
+                                Progress* progress) {
+  check_options(options);
+  Progress& pr = progress ? *progress : Progress::none();
+  const Image<float> distance = distance_map_mm(mask, options.skeleton.border_is_background, &pr);
+  pr.begin("skeletal points");
+  const SkeletalPoints sk = skeletal_points_from_distance(distance, options.skeleton);
+  pr.end();
+  const double spacing = options.spacing_mm > 0.0 ? options.spacing_mm : mask.geometry.spacing_mm.minCoeff();
+  Lumen lumen{&mask, &distance, surface};
+  return extract(sk, options, lumen, spacing, pr);
+}
+
+Centreline centreline_from_points(const SkeletalPoints& points, const CentrelineOptions& options,
+                                  const Image<uint8_t>* mask, const SurfaceMesh* surface, Progress* progress) {
+  check_options(options);
+  Progress& pr = progress ? *progress : Progress::none();
+  Image<float> distance;
+  Lumen lumen{nullptr, nullptr, surface};
+  if (mask) {
+    distance = distance_map_mm(*mask, options.skeleton.border_is_background, &pr);
+    lumen.mask = mask;
+    lumen.distance = &distance;
+  }
+  double spacing = options.spacing_mm;
+  if (spacing <= 0.0) {
+    if (mask) {
+      spacing = mask->geometry.spacing_mm.minCoeff();
+    } else {
+      // the median length of the tree's edges: the points' own spacing
+      const std::vector<GapEdge> mst = sphere_gap_mst(points.points_mm, points.radius_mm);
+      std::vector<double> len;
+      for (const GapEdge& e : mst)
+        len.push_back((points.points_mm[static_cast<size_t>(e.a)] - points.points_mm[static_cast<size_t>(e.b)]).norm());
+      if (len.empty()) throw InputError("points", "need at least two skeletal points");
+      std::nth_element(len.begin(), len.begin() + static_cast<std::ptrdiff_t>(len.size() / 2), len.end());
+      spacing = std::max(len[len.size() / 2], 1e-6);
+    }
+  }
+  return extract(points, options, lumen, spacing, pr);
+}
+
+double default_surface_voxel_mm(const SurfaceMesh& surface) {
+  if (surface.vertices_mm.empty() || surface.triangles.empty())
+    throw InputError("surface", "is empty: no triangles");
+  Vec3 lo = surface.vertices_mm.front(), hi = lo;
+  for (const Vec3& v : surface.vertices_mm) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  const Vec3 extent = hi - lo;
+  const double side = extent.maxCoeff();
+  if (!(side > 0.0)) throw InputError("surface", "is flat or a single point");
+  // trial grid: about 100 voxels along the largest side
+  const double trial = side / 100.0;
+  ImageGeometry g;
+  for (int a = 0; a < 3; ++a) g.size[a] = static_cast<int64_t>(std::ceil(extent[a] / trial)) + 7;
+  g.spacing_mm = Vec3::Constant(trial);
+  g.origin_mm = lo - Vec3::Constant(3.0 * trial);
+  const Image<uint8_t> mask = voxelise_surface(surface, g);
+  double small_radius = 0.0;
+  try {
+    const SkeletalPoints sk = skeletal_points(mask);
+    const CentrelineGraph graph = build_centreline_graph(sk.points_mm, sk.radius_mm);
+    std::vector<double> r;
+    for (const auto& n : graph.nodes) r.push_back(n.radius_mm);
+    if (!r.empty()) {
+      std::sort(r.begin(), r.end());
+      small_radius = r[r.size() / 20];
+    }
+  } catch (const InputError&) {
+    small_radius = 0.0;  // too thin for the trial grid: fall back to the finest spacing allowed
+  }
+  double h = small_radius > 0.0 ? small_radius / 5.0 : 0.0;
+  h = std::max(h, side / 400.0);
+  // at most 40 million voxels (with the margin)
+  const double volume = (extent.array() + 6.0 * h).prod();
+  h = std::max(h, std::cbrt(volume / 40e6));
+  return std::min(h, trial);
+}
+
+Centreline centreline_from_surface(const SurfaceMesh& surface, const CentrelineOptions& options, double voxel_mm,
+                                   Progress* progress) {
+  check_options(options);
+  if (surface.vertices_mm.empty() || surface.triangles.empty())
+    throw InputError("surface", "is empty: no triangles");
+  if (voxel_mm < 0.0 || !std::isfinite(voxel_mm))
+    throw InputError("--voxel-mm", "must be a finite number of mm > 0 (0 or absent: automatic)");
+  Progress& pr = progress ? *progress : Progress::none();
+  const double h = voxel_mm > 0.0 ? voxel_mm : options.spacing_mm > 0.0 ? options.spacing_mm : default_surface_voxel_mm(surface);
+  Vec3 lo = surface.vertices_mm.front(), hi = lo;
+  for (const Vec3& v : surface.vertices_mm) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  ImageGeometry g;
+  const double margin = 3.0 * h;
+  for (int a = 0; a < 3; ++a) g.size[a] = static_cast<int64_t>(std::ceil((hi[a] - lo[a] + 2.0 * margin) / h)) + 1;
+  if (static_cast<double>(g.size[0]) * static_cast<double>(g.size[1]) * static_cast<double>(g.size[2]) > 1.5e9)
+    throw InputError("--voxel-mm", "a voxel of " + std::to_string(h) + " mm needs over 1.5e9 voxels for this surface; use a larger one");
+  g.spacing_mm = Vec3::Constant(h);
+  g.origin_mm = lo - Vec3::Constant(margin);
+  pr.begin("voxelising the surface");
+  const Image<uint8_t> mask = voxelise_surface(surface, g);
+  pr.end();
+  CentrelineOptions o = options;
+  o.skeleton.border_is_background = true;  // the grid has a margin: its border is outside
+  if (o.spacing_mm <= 0.0) o.spacing_mm = h;
+  return centreline_from_mask(mask, o, &surface, &pr);
+}
+
+}  // namespace vasculab

@@ -1,0 +1,177 @@
+// `vasculab centreline -i ... -o ...` as a user runs it: masks, surfaces (mm and cm, RAS), skeletal
+// points, output formats, and the failure paths.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "test_support.h"
+#include "vasculab/modeller/centreline_io.h"
+#include "vasculab/modeller/centreline_tools.h"
+#include "vasculab/modeller/image_io.h"
+#include "vasculab/modeller/mesh_io.h"
+
+namespace fs = std::filesystem;
+using vasculab::test::run_vasculab;
+using vasculab::test::shell_quote;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+std::string q(const fs::path& p) { return shell_quote(p.string()); }
+
+/// a closed tube along z: radius r, from z0 to z1, flat caps, `seg` sides; written as ASCII STL,
+/// coordinates multiplied by `scale` (0.1 writes centimetres), x and y negated when `ras`
+void write_tube_stl(const fs::path& path, double r, double z0, double z1, double scale, bool ras) {
+  const int seg = 64, rings = 40;
+  std::ofstream f(path);
+  f << "solid tube\n";
+  auto P = [&](double x, double y, double z) {
+    const double s = ras ? -1.0 : 1.0;
+    return std::array<double, 3>{s * x * scale, s * y * scale, z * scale};
+  };
+  auto tri = [&](std::array<double, 3> a, std::array<double, 3> b, std::array<double, 3> c) {
+    f << "facet normal 0 0 0\nouter loop\n";
+    for (auto& v : {a, b, c}) f << "vertex " << v[0] << " " << v[1] << " " << v[2] << "\n";
+    f << "endloop\nendfacet\n";
+  };
+  for (int ring = 0; ring < rings; ++ring) {
+    const double za = z0 + (z1 - z0) * ring / rings, zb = z0 + (z1 - z0) * (ring + 1) / rings;
+    for (int s = 0; s < seg; ++s) {
+      const double a0 = 2 * kPi * s / seg, a1 = 2 * kPi * (s + 1) / seg;
+      const auto p00 = P(r * std::cos(a0), r * std::sin(a0), za), p10 = P(r * std::cos(a1), r * std::sin(a1), za);
+      const auto p01 = P(r * std::cos(a0), r * std::sin(a0), zb), p11 = P(r * std::cos(a1), r * std::sin(a1), zb);
+      tri(p00, p10, p11);
+      tri(p00, p11, p01);
+    }
+  }
+  for (int s = 0; s < seg; ++s) {
+    const double a0 = 2 * kPi * s / seg, a1 = 2 * kPi * (s + 1) / seg;
+    tri(P(0, 0, z0), P(r * std::cos(a1), r * std::sin(a1), z0), P(r * std::cos(a0), r * std::sin(a0), z0));
+    tri(P(0, 0, z1), P(r * std::cos(a0), r * std::sin(a0), z1), P(r * std::cos(a1), r * std::sin(a1), z1));
+  }
+  f << "endsolid tube\n";
+}
+
+/// checks a tube's centreline: one branch on the axis, radius ~ r
+void expect_tube(const vasculab::Centreline& c, double r, double z0, double z1) {
+  const auto s = vasculab::summarize_centreline(c);
+  EXPECT_EQ(s.branches, 1u);
+  EXPECT_EQ(s.bifurcations, 0u);
+  double worst = 0.0;
+  for (const auto& n : c.nodes) {
+    worst = std::max(worst, std::hypot(n.position_mm.x(), n.position_mm.y()));
+    EXPECT_GE(n.position_mm.z(), z0);
+    EXPECT_LE(n.position_mm.z(), z1);
+  }
+  EXPECT_LT(worst, 0.3);
+  // radii away from the flat caps: the exact distance to the surface, ~ r (the polygon's inradius is r cos(pi/64))
+  for (const auto& n : c.nodes) {
+    if (n.position_mm.z() > z0 + 1.5 * r && n.position_mm.z() < z1 - 1.5 * r) {
+      EXPECT_NEAR(n.radius_mm, r, 0.05 * r);
+    }
+  }
+  // the tube's length minus about a radius at each flat end
+  EXPECT_GT(s.total_length_mm, (z1 - z0) - 2.5 * r);
+}
+
+TEST(CliCentreline, PhantomMaskToAllFormats) {
+  const fs::path dir = vasculab::test::scratch_dir();
+  ASSERT_EQ(run_vasculab("phantom -q --out " + q(dir / "ph") + " --size 75,65,150 --spacing 2").exit_code, 0);
+  const auto vtp = run_vasculab("centreline -i " + q(dir / "ph/lumen.mha") + " -o " + q(dir / "c.vtp"));
+  ASSERT_EQ(vtp.exit_code, 0) << vtp.err;
+  EXPECT_NE(vtp.err.find("branches"), std::string::npos) << vtp.err;
+  const vasculab::Centreline c = vasculab::read_centreline_file(dir / "c.vtp");
+  const vasculab::Centreline truth = vasculab::read_centreline_file(dir / "ph/centreline.vtp");
+  EXPECT_EQ(vasculab::summarize_centreline(c).branches, vasculab::summarize_centreline(truth).branches);
+  for (const char* out : {"c.json", "c.skel"}) {
+    const auto r = run_vasculab("centreline -q -i " + q(dir / "ph/lumen.mha") + " -o " + q(dir / out));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const vasculab::Centreline back = vasculab::read_centreline_file(dir / out);
+    EXPECT_EQ(back.branches.size(), c.branches.size()) << out;
+  }
+  // --format overrides the extension
+  const auto fj = run_vasculab("centreline -q -i " + q(dir / "ph/lumen.mha") + " -o " + q(dir / "c.out.txt") + " --format json");
+  ASSERT_EQ(fj.exit_code, 0) << fj.err;
+  std::ifstream f(dir / "c.out.txt");
+  EXPECT_NO_THROW(nlohmann::json::parse(f));
+}
+
+TEST(CliCentreline, SurfaceInMillimetresCentimetresAndRas) {
+  const fs::path dir = vasculab::test::scratch_dir();
+  write_tube_stl(dir / "tube_mm.stl", 4.0, -30.0, 30.0, 1.0, false);
+  write_tube_stl(dir / "tube_cm_ras.stl", 4.0, -30.0, 30.0, 0.1, true);
+  const auto a = run_vasculab("centreline -q -i " + q(dir / "tube_mm.stl") + " -o " + q(dir / "a.vtp"));
+  ASSERT_EQ(a.exit_code, 0) << a.err;
+  expect_tube(vasculab::read_centreline_file(dir / "a.vtp"), 4.0, -30.0, 30.0);
+  const auto b = run_vasculab("centreline -q -i " + q(dir / "tube_cm_ras.stl") + " --units cm --from-ras -o " + q(dir / "b.vtp"));
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  expect_tube(vasculab::read_centreline_file(dir / "b.vtp"), 4.0, -30.0, 30.0);
+}
+
+TEST(CliCentreline, SkeletalPointsWithAndWithoutMask) {
+  const fs::path dir = vasculab::test::scratch_dir();
+  ASSERT_EQ(run_vasculab("phantom -q --out " + q(dir / "ph") + " --size 75,65,150 --spacing 2").exit_code, 0);
+  ASSERT_EQ(run_vasculab("skeleton -q -i " + q(dir / "ph/lumen.mha") + " -o " + q(dir / "pts.vtp")).exit_code, 0);
+  const auto bare = run_vasculab("centreline -q -i " + q(dir / "pts.vtp") + " -o " + q(dir / "bare.vtp"));
+  ASSERT_EQ(bare.exit_code, 0) << bare.err;
+  const auto with = run_vasculab("centreline -q -i " + q(dir / "pts.vtp") + " --mask " + q(dir / "ph/lumen.mha") +
+                                 " -o " + q(dir / "with.vtp"));
+  ASSERT_EQ(with.exit_code, 0) << with.err;
+  const auto truth = vasculab::summarize_centreline(vasculab::read_centreline_file(dir / "ph/centreline.vtp"));
+  EXPECT_EQ(vasculab::summarize_centreline(vasculab::read_centreline_file(dir / "with.vtp")).branches, truth.branches);
+}
+
+TEST(CliCentreline, VmtkAortaSurfaceAndLevelSet) {
+  VASCULAB_REQUIRE_DATA("vmtk-aorta/aorta-surface.stl");
+  const fs::path dir = vasculab::test::scratch_dir();
+  const fs::path data = vasculab::test::data_dir() / "vmtk-aorta";
+  const auto s = run_vasculab("centreline -q -i " + q(data / "aorta-surface.stl") + " --from-ras -o " + q(dir / "s.vtp"));
+  ASSERT_EQ(s.exit_code, 0) << s.err;
+  const auto m = run_vasculab("centreline -q -i " + q(data / "aorta-final-levelset.mha") + " --below 0 -o " + q(dir / "m.vtp"));
+  ASSERT_EQ(m.exit_code, 0) << m.err;
+  const vasculab::Centreline cs = vasculab::read_centreline_file(dir / "s.vtp");
+  const vasculab::Centreline cm = vasculab::read_centreline_file(dir / "m.vtp");
+  EXPECT_EQ(vasculab::summarize_centreline(cs).branches, 3u);
+  EXPECT_EQ(vasculab::summarize_centreline(cm).branches, 3u);
+  // the surface (RAS -> LPS) and the level set (LPS) give the same vessel: mean distance < 1 mm
+  double sum = 0.0;
+  for (const auto& n : cs.nodes) {
+    double best = 1e300;
+    for (const auto& e : cm.edges) {
+      const vasculab::Vec3 a = cm.nodes[static_cast<size_t>(e[0])].position_mm, b = cm.nodes[static_cast<size_t>(e[1])].position_mm;
+      const double t = std::clamp((n.position_mm - a).dot(b - a) / std::max((b - a).squaredNorm(), 1e-12), 0.0, 1.0);
+      best = std::min(best, (a + t * (b - a) - n.position_mm).norm());
+    }
+    sum += best;
+  }
+  EXPECT_LT(sum / static_cast<double>(cs.nodes.size()), 1.0);
+}
+
+TEST(CliCentreline, BadInputIsRefusedWithItsName) {
+  const fs::path dir = vasculab::test::scratch_dir();
+  write_tube_stl(dir / "t.stl", 3.0, -10.0, 10.0, 1.0, false);
+  auto r = run_vasculab("centreline -o " + q(dir / "c.vtp"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("-i"), std::string::npos) << r.err;
+  r = run_vasculab("centreline -i " + q(dir / "t.stl") + " -o " + q(dir / "c.xyz"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("c.xyz"), std::string::npos) << r.err;
+  r = run_vasculab("centreline -i " + q(dir / "t.stl") + " -o " + q(dir / "c.vtp") + " --merge-radius huge");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--merge-radius"), std::string::npos) << r.err;
+  r = run_vasculab("centreline -i " + q(dir / "t.stl") + " -o " + q(dir / "c.vtp") + " --units inch");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--units"), std::string::npos) << r.err;
+  r = run_vasculab("centreline -i " + q(dir / "t.stl") + " -o " + q(dir / "c.vtp") + " --root-index 1,2,3");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--root-index"), std::string::npos) << r.err;
+  r = run_vasculab("centreline -i " + q(dir / "missing.mha") + " -o " + q(dir / "c.vtp"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("missing.mha"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "c.vtp"));
+}
+
+}  // namespace

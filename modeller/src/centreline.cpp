@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
+#include <set>
 #include <numeric>
 
 #include "vasculab/common/error.h"
@@ -202,6 +204,56 @@ void resample(const std::vector<Vec3>& in, const std::vector<double>& rin, doubl
   rout.back() = rin.back();
 }
 
+/// Removes the tip of every free end where the radius falls faster than 0.3 mm per mm of arc: the
+/// medial axis diving into the rim of a flat (clipped) vessel end, not the vessel, whose radius
+/// changes slowly. Looks back at most 3 times the branch's largest radius; every branch keeps two
+/// nodes. Unused nodes are dropped and the rest renumbered.
+Centreline trim_end_tips(const Centreline& c) {
+  std::vector<int> degree(c.nodes.size(), 0);
+  for (const auto& e : c.edges) ++degree[static_cast<size_t>(e[0])], ++degree[static_cast<size_t>(e[1])];
+  std::vector<std::vector<int32_t>> runs;
+  for (const auto& b : c.branches) runs.push_back(b.nodes);
+  auto trim = [&](std::vector<int32_t>& ids) {
+    // ids runs from the free end inwards
+    // the new end is the node maximising r_k - 0.3 arc_k within 3 r_max of arc from the end:
+    // where the radius stops falling faster than 0.3 mm per mm towards the end
+    size_t cut = 0;
+    double arc = 0.0;
+    const double r_end = c.nodes[static_cast<size_t>(ids[0])].radius_mm;
+    double r_max = r_end;
+    for (int32_t id : ids) r_max = std::max(r_max, c.nodes[static_cast<size_t>(id)].radius_mm);
+    double best = r_end;
+    for (size_t k = 1; k + 1 < ids.size(); ++k) {
+      const auto& nk = c.nodes[static_cast<size_t>(ids[k])];
+      arc += (nk.position_mm - c.nodes[static_cast<size_t>(ids[k - 1])].position_mm).norm();
+      if (arc > 3.0 * r_max) break;
+      if (nk.radius_mm - 0.3 * arc > best) best = nk.radius_mm - 0.3 * arc, cut = k;
+    }
+    ids.erase(ids.begin(), ids.begin() + static_cast<std::ptrdiff_t>(cut));
+  };
+  for (auto& ids : runs) {
+    if (ids.front() == ids.back()) continue;
+    if (degree[static_cast<size_t>(ids.back())] == 1) {
+      std::reverse(ids.begin(), ids.end());
+      trim(ids);
+      std::reverse(ids.begin(), ids.end());
+    }
+    if (degree[static_cast<size_t>(ids.front())] == 1) trim(ids);
+  }
+  Centreline out;
+  std::vector<int32_t> renum(c.nodes.size(), -1);
+  for (size_t b = 0; b < runs.size(); ++b) {
+    std::vector<int32_t> ids;
+    for (int32_t id : runs[b]) {
+      if (renum[static_cast<size_t>(id)] < 0)
+        renum[static_cast<size_t>(id)] = out.add_node(c.nodes[static_cast<size_t>(id)].position_mm, c.nodes[static_cast<size_t>(id)].radius_mm);
+      ids.push_back(renum[static_cast<size_t>(id)]);
+    }
+    out.add_branch(c.branches[b].name, std::move(ids), c.branches[b].parent);
+  }
+  return out;
+}
+
 /// what refine() may use: a mask and its distance map (both or neither), a surface for radii
 struct Lumen {
   const Image<uint8_t>* mask = nullptr;
@@ -364,7 +416,7 @@ Centreline refine(const Centreline& c, const CentrelineOptions& options, const L
     }
   }
   progress.update(1.0);
-  return out;
+  return trim_end_tips(out);
 }
 
 int32_t root_node_of(const CentrelineGraph& graph, const CentrelineOptions& options) {
@@ -426,6 +478,108 @@ Centreline extract(const SkeletalPoints& sk, const CentrelineOptions& options, c
   Centreline fine = refine(coarse, options, lumen, spacing, progress);
   progress.end();
   return fine;
+}
+
+/// An opening of a surface (a boundary loop, where VMTK and Slicer clip a vessel): its centroid
+/// and mean radius, mm.
+struct Opening {
+  Vec3 centre_mm;
+  double radius_mm;
+};
+
+std::vector<Opening> openings_of(const SurfaceMesh& mesh) {
+  // boundary edges: used by one triangle, kept in the triangle's direction
+  std::map<std::pair<int32_t, int32_t>, int> uses;
+  for (const auto& t : mesh.triangles)
+    for (int e = 0; e < 3; ++e) ++uses[{std::min(t[e], t[(e + 1) % 3]), std::max(t[e], t[(e + 1) % 3])}];
+  std::map<int32_t, std::vector<int32_t>> next;
+  for (const auto& t : mesh.triangles)
+    for (int e = 0; e < 3; ++e) {
+      const int32_t a = t[e], b = t[(e + 1) % 3];
+      if (uses[{std::min(a, b), std::max(a, b)}] == 1) next[a].push_back(b);
+    }
+  std::vector<Opening> out;
+  std::set<int32_t> done;
+  for (const auto& [start, targets] : next) {
+    if (done.count(start)) continue;
+    std::vector<int32_t> loop;
+    int32_t cur = start;
+    while (!done.count(cur)) {
+      done.insert(cur);
+      loop.push_back(cur);
+      const auto it = next.find(cur);
+      if (it == next.end() || it->second.empty()) break;
+      cur = it->second.front();
+    }
+    if (loop.size() < 3) continue;
+    Vec3 c = Vec3::Zero();
+    for (int32_t v : loop) c += mesh.vertices_mm[static_cast<size_t>(v)];
+    c /= static_cast<double>(loop.size());
+    double r = 0.0, r2 = 0.0;
+    Mat3 cov = Mat3::Zero();
+    for (int32_t v : loop) {
+      const Vec3 d = mesh.vertices_mm[static_cast<size_t>(v)] - c;
+      r += d.norm();
+      r2 += d.squaredNorm();
+      cov += d * d.transpose();
+    }
+    const double n = static_cast<double>(loop.size());
+    r /= n;
+    // an opening is a round, flat loop: a seam or a ragged tear is not a vessel's end
+    const double spread = std::sqrt(std::max(r2 / n - r * r, 0.0));
+    const Eigen::SelfAdjointEigenSolver<Mat3> eig(cov / n);
+    const double thickness = std::sqrt(std::max(eig.eigenvalues()[0], 0.0));
+    const double width = std::sqrt(std::max(eig.eigenvalues()[1], 0.0));
+    if (r > 0.0 && spread < 0.3 * r && thickness < 0.25 * r && width > 0.4 * r) out.push_back({c, r});
+  }
+  return out;
+}
+
+/// Runs each free end that stops short of a surface opening on to the opening's centre (where
+/// VMTK's centrelines start and end), with points every `spacing` and radii measured again.
+Centreline extend_to_openings(const Centreline& c, const SurfaceMesh& surface, double spacing) {
+  const std::vector<Opening> openings = openings_of(surface);
+  if (openings.empty()) return c;
+  std::vector<int> degree(c.nodes.size(), 0);
+  for (const auto& e : c.edges) ++degree[static_cast<size_t>(e[0])], ++degree[static_cast<size_t>(e[1])];
+  Centreline out = c;
+  std::vector<char> used(openings.size(), 0);
+  for (auto& br : out.branches) {
+    for (int side = 0; side < 2; ++side) {
+      const int32_t end = side == 0 ? br.nodes.front() : br.nodes.back();
+      if (br.nodes.front() == br.nodes.back() || degree[static_cast<size_t>(end)] != 1) continue;
+      const Vec3 pe = out.nodes[static_cast<size_t>(end)].position_mm;
+      int best = -1;
+      double best_d = 0.0;
+      for (size_t o = 0; o < openings.size(); ++o) {
+        const double d = (openings[o].centre_mm - pe).norm();
+        if (!used[o] && d < 2.5 * openings[o].radius_mm && (best < 0 || d < best_d)) best = static_cast<int>(o), best_d = d;
+      }
+      if (best < 0 || best_d < 1e-6) continue;
+      used[static_cast<size_t>(best)] = 1;
+      const Vec3 target = openings[static_cast<size_t>(best)].centre_mm;
+      const int steps = std::max(1, static_cast<int>(std::lround(best_d / spacing)));
+      std::vector<int32_t> added;
+      for (int k = 1; k <= steps; ++k)
+        added.push_back(out.add_node(pe + (target - pe) * (static_cast<double>(k) / steps), 0.0));
+      // the old end becomes an interior node: edges are rebuilt below
+      if (side == 0) {
+        std::reverse(added.begin(), added.end());
+        br.nodes.insert(br.nodes.begin(), added.begin(), added.end());
+      } else {
+        br.nodes.insert(br.nodes.end(), added.begin(), added.end());
+      }
+    }
+  }
+  // edges and radii of the result
+  Centreline rebuilt;
+  rebuilt.nodes = out.nodes;
+  for (const auto& br : out.branches) rebuilt.add_branch(br.name, br.nodes, br.parent);
+  std::vector<Vec3> positions;
+  for (const auto& n : rebuilt.nodes) positions.push_back(n.position_mm);
+  const std::vector<double> r = distance_to_surface_mm(surface, positions);
+  for (size_t i = 0; i < rebuilt.nodes.size(); ++i) rebuilt.nodes[i].radius_mm = r[i];
+  return rebuilt;
 }
 
 }  // namespace
@@ -538,7 +692,8 @@ Centreline centreline_from_surface(const SurfaceMesh& surface, const CentrelineO
   CentrelineOptions o = options;
   o.skeleton.border_is_background = true;  // the grid has a margin: its border is outside
   if (o.spacing_mm <= 0.0) o.spacing_mm = h;
-  return centreline_from_mask(mask, o, &surface, &pr);
+  const Centreline c = centreline_from_mask(mask, o, &surface, &pr);
+  return extend_to_openings(c, surface, o.spacing_mm);
 }
 
 }  // namespace vasculab

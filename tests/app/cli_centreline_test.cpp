@@ -24,7 +24,7 @@ std::string q(const fs::path& p) { return shell_quote(p.string()); }
 
 /// a closed tube along z: radius r, from z0 to z1, flat caps, `seg` sides; written as ASCII STL,
 /// coordinates multiplied by `scale` (0.1 writes centimetres), x and y negated when `ras`
-void write_tube_stl(const fs::path& path, double r, double z0, double z1, double scale, bool ras) {
+void write_tube_stl(const fs::path& path, double r, double z0, double z1, double scale, bool ras, bool caps = true) {
   const int seg = 64, rings = 40;
   std::ofstream f(path);
   f << "solid tube\n";
@@ -40,15 +40,16 @@ void write_tube_stl(const fs::path& path, double r, double z0, double z1, double
   for (int ring = 0; ring < rings; ++ring) {
     const double za = z0 + (z1 - z0) * ring / rings, zb = z0 + (z1 - z0) * (ring + 1) / rings;
     for (int s = 0; s < seg; ++s) {
-      const double a0 = 2 * kPi * s / seg, a1 = 2 * kPi * (s + 1) / seg;
+      // (s + 1) % seg: the last side closes on the very first vertices (no seam)
+      const double a0 = 2 * kPi * s / seg, a1 = 2 * kPi * ((s + 1) % seg) / seg;
       const auto p00 = P(r * std::cos(a0), r * std::sin(a0), za), p10 = P(r * std::cos(a1), r * std::sin(a1), za);
       const auto p01 = P(r * std::cos(a0), r * std::sin(a0), zb), p11 = P(r * std::cos(a1), r * std::sin(a1), zb);
       tri(p00, p10, p11);
       tri(p00, p11, p01);
     }
   }
-  for (int s = 0; s < seg; ++s) {
-    const double a0 = 2 * kPi * s / seg, a1 = 2 * kPi * (s + 1) / seg;
+  for (int s = 0; caps && s < seg; ++s) {
+    const double a0 = 2 * kPi * s / seg, a1 = 2 * kPi * ((s + 1) % seg) / seg;
     tri(P(0, 0, z0), P(r * std::cos(a1), r * std::sin(a1), z0), P(r * std::cos(a0), r * std::sin(a0), z0));
     tri(P(0, 0, z1), P(r * std::cos(a0), r * std::sin(a0), z1), P(r * std::cos(a1), r * std::sin(a1), z1));
   }
@@ -109,6 +110,25 @@ TEST(CliCentreline, SurfaceInMillimetresCentimetresAndRas) {
   const auto b = run_vasculab("centreline -q -i " + q(dir / "tube_cm_ras.stl") + " --units cm --from-ras -o " + q(dir / "b.vtp"));
   ASSERT_EQ(b.exit_code, 0) << b.err;
   expect_tube(vasculab::read_centreline_file(dir / "b.vtp"), 4.0, -30.0, 30.0);
+}
+
+TEST(CliCentreline, OpenSurfaceRunsToTheOpeningsCentres) {
+  // an uncapped tube, as VMTK and Slicer clip vessels: the ends reach the openings' centres
+  const fs::path dir = vasculab::test::scratch_dir();
+  write_tube_stl(dir / "open.stl", 3.0, -25.0, 25.0, 1.0, false, false);
+  const auto r = run_vasculab("centreline -q -i " + q(dir / "open.stl") + " -o " + q(dir / "c.vtp"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const vasculab::Centreline c = vasculab::read_centreline_file(dir / "c.vtp");
+  ASSERT_EQ(c.branches.size(), 1u);
+  const auto& ids = c.branches[0].nodes;
+  const vasculab::Vec3 a = c.nodes[static_cast<size_t>(ids.front())].position_mm;
+  const vasculab::Vec3 b = c.nodes[static_cast<size_t>(ids.back())].position_mm;
+  const double lo = std::min(a.z(), b.z()), hi = std::max(a.z(), b.z());
+  EXPECT_NEAR(lo, -25.0, 1e-6);
+  EXPECT_NEAR(hi, 25.0, 1e-6);
+  EXPECT_LT(std::hypot(a.x(), a.y()), 1e-6);
+  EXPECT_LT(std::hypot(b.x(), b.y()), 1e-6);
+  expect_tube(c, 3.0, -25.0, 25.0);
 }
 
 TEST(CliCentreline, SkeletalPointsWithAndWithoutMask) {

@@ -44,6 +44,8 @@ demo: build
 	$(BUILD)/bin/vasculab info $(BUILD)/demo/phantom/ct.mha
 	$(BUILD)/bin/vasculab info $(BUILD)/demo/phantom/lumen.mha
 	$(BUILD)/bin/vasculab info $(BUILD)/demo/phantom/centreline.vtp
+	$(BUILD)/bin/vasculab centreline -i $(BUILD)/demo/phantom/lumen.mha -o $(BUILD)/demo/centreline.vtp
+	$(BUILD)/bin/vasculab centreline info $(BUILD)/demo/centreline.vtp
 
 asan:
 	$(MAKE) test BUILD=build-asan CMAKE_FLAGS="-DVASCULAB_SANITIZE=address -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVASCULAB_BENCH=OFF"

@@ -1,6 +1,8 @@
 // `vasculab centreline -i MASK|POINTS|SURFACE -o CENTRELINE`: the extraction; the group also holds
 // info, join and seeds (cli_centreline_tools.cpp).
+#include <cmath>
 #include <iostream>
+#include <optional>
 #include <memory>
 
 #include "cli_common.h"
@@ -27,6 +29,7 @@ struct CentrelineArgs {
   CentrelineOptions options;
   bool keep_small_parts = false, no_recentre = false, from_ras = false, quiet = false;
   double voxel_mm = 0.0;
+  std::optional<double> ridge_tolerance;
 };
 
 /// a .vtp/.vtk with triangles is a surface; one without is a point set
@@ -44,6 +47,11 @@ void run(const CentrelineArgs& a) {
   const CentrelineFormat format =
       a.format.empty() ? centreline_format_of(a.out) : parse_centreline_format(a.format, "--format");
   CentrelineOptions o = a.options;
+  if (a.ridge_tolerance) {
+    if (!(*a.ridge_tolerance >= 0.0) || !std::isfinite(*a.ridge_tolerance))
+      throw InputError("--ridge-tolerance", "is " + std::to_string(*a.ridge_tolerance) + "; give a finite tolerance >= 0 mm");
+    o.skeleton.tolerance_mm = *a.ridge_tolerance;
+  }
   if (a.keep_small_parts) o.graph.drop_small_parts = false;
   if (a.no_recentre) o.recentre = false;
   if (a.merge_radius == "enclosing") o.graph.merge_radius = MergeRadius::Enclosing;
@@ -139,6 +147,9 @@ void register_centreline_command(CLI::App& app) {
   sub->add_option("--format", a->format, "vtp, json or skeleton (default: from the output's extension)");
   add_mask_options(sub, a->mask_args);
   sub->add_option("--thinness", a->options.skeleton.thinness_mm, "skeleton thinness in mm (0 = thick skeleton)")->default_val(0.0);
+  sub->add_option("--ridge-tolerance", a->ridge_tolerance,
+                  "a voxel is a skeletal point when no neighbour's distance exceeds its own by more than this, mm "
+                  "(default 0: the thesis's non-strict local maxima)");
   sub->add_flag("--border-background", a->options.skeleton.border_is_background,
                 "treat the outside of the image as background (default: a vessel cut by the border keeps its radius)");
   sub->add_flag("--force-connected", a->options.graph.force_connected,

@@ -57,6 +57,7 @@ void register_skeleton(CLI::App& app) {
   struct Args {
     std::string in, out;
     double thinness = 0.0;
+    double tolerance = 0.0;
     bool border_background = false, quiet = false;
     MaskArgs mask;
   };
@@ -70,6 +71,9 @@ void register_skeleton(CLI::App& app) {
   sub->add_option("-i,--input", args->in, "mask image (any readable format; nonzero = inside unless --below/--above)")
       ->required();
   sub->add_option("-o,--output", args->out, "skeletal points: .vtp or .txt (POINTS with radii)")->required();
+  sub->add_option("--ridge-tolerance", args->tolerance,
+                  "mm, >= 0 (default 0: the thesis's non-strict local maxima): a voxel still counts when no neighbour's "
+                  "distance exceeds its own by more than this (keeps the ridge of tapering vessels)");
   sub->add_option("--thinness", args->thinness,
                   "mm, >= 0 (default 0: every local maximum, a thick skeleton): drop a point when its radius minus "
                   "this is below the mean distance of its 26 neighbours (its sphere is likely covered by theirs)");
@@ -94,6 +98,7 @@ void register_skeleton(CLI::App& app) {
     Progress progress(progress_style(args->quiet));
     SkeletonOptions o;
     o.thinness_mm = args->thinness;
+    o.tolerance_mm = args->tolerance;
     o.border_is_background = args->border_background;
     SkeletalPoints sp;
     try {

@@ -84,11 +84,14 @@ Image<float> distance_map_mm(const Image<uint8_t>& mask, bool border_is_backgrou
 SkeletalPoints skeletal_points_from_distance(const Image<float>& distance_mm, const SkeletonOptions& options) {
   if (!std::isfinite(options.thinness_mm) || options.thinness_mm < 0)
     throw InputError("--thinness", "is " + std::to_string(options.thinness_mm) + "; give a finite thinness >= 0 mm");
+  if (!std::isfinite(options.tolerance_mm) || options.tolerance_mm < 0)
+    throw InputError("--ridge-tolerance", "is " + std::to_string(options.tolerance_mm) + "; give a finite tolerance >= 0 mm");
   const ImageGeometry& g = distance_mm.geometry;
   VASCULAB_DEMAND(distance_mm.voxels.size() == g.voxel_count(), "distance map voxel count differs from its geometry");
   const int64_t nx = g.size[0], ny = g.size[1], nz = g.size[2];
   const float* d = distance_mm.voxels.data();
   const double thin = options.thinness_mm;
+  const float tol = static_cast<float>(options.tolerance_mm);
   const int parts = thread_count(nz);
   std::vector<SkeletalPoints> found(static_cast<size_t>(parts));
 
@@ -113,7 +116,7 @@ SkeletalPoints skeletal_points_from_distance(const Image<float>& distance_mm, co
                 const int64_t ii = i + di;
                 if (ii < 0 || ii >= nx || (di == 0 && dj == 0 && dk == 0)) continue;
                 const float v = row[ii];
-                if (v > r) {
+                if (v > r + tol) {
                   is_max = false;
                   break;
                 }

@@ -2,7 +2,9 @@
 // points, output formats, and the failure paths.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -76,6 +78,50 @@ void expect_tube(const vasculab::Centreline& c, double r, double z0, double z1) 
   }
   // the tube's length minus about a radius at each flat end
   EXPECT_GT(s.total_length_mm, (z1 - z0) - 2.5 * r);
+}
+
+struct Agreement {
+  double mean_mm = 0, within_2mm = 0, median_radius_rel = 0;
+};
+
+/// points of `a` against the polylines of `b`, leaving out a's points within one radius of an end
+/// of a or of b
+Agreement agreement(const vasculab::Centreline& a, const vasculab::Centreline& b) {
+  auto ends = [](const vasculab::Centreline& c) {
+    std::vector<int> deg(c.nodes.size(), 0);
+    for (const auto& e : c.edges) ++deg[static_cast<size_t>(e[0])], ++deg[static_cast<size_t>(e[1])];
+    std::vector<vasculab::Centreline::Node> out;
+    for (size_t i = 0; i < c.nodes.size(); ++i)
+      if (deg[i] == 1) out.push_back(c.nodes[i]);
+    return out;
+  };
+  const auto ea = ends(a), eb = ends(b);
+  std::vector<double> d, rel;
+  for (const auto& n : a.nodes) {
+    bool end_zone = false;
+    for (const auto* es : {&ea, &eb})
+      for (const auto& e : *es) end_zone = end_zone || (e.position_mm - n.position_mm).norm() < e.radius_mm;
+    if (end_zone) continue;
+    double best = 1e300, rb = 0;
+    for (const auto& e : b.edges) {
+      const auto& p = b.nodes[static_cast<size_t>(e[0])];
+      const auto& q = b.nodes[static_cast<size_t>(e[1])];
+      const vasculab::Vec3 ab = q.position_mm - p.position_mm;
+      const double t = std::clamp((n.position_mm - p.position_mm).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
+      const double dist = (p.position_mm + t * ab - n.position_mm).norm();
+      if (dist < best) best = dist, rb = p.radius_mm + t * (q.radius_mm - p.radius_mm);
+    }
+    d.push_back(best);
+    rel.push_back(std::abs(n.radius_mm - rb) / rb);
+  }
+  Agreement g;
+  if (d.empty()) return g;
+  for (double x : d) g.mean_mm += x / static_cast<double>(d.size());
+  g.within_2mm = static_cast<double>(std::count_if(d.begin(), d.end(), [](double x) { return x <= 2.0; })) /
+                 static_cast<double>(d.size());
+  std::sort(rel.begin(), rel.end());
+  g.median_radius_rel = rel[rel.size() / 2];
+  return g;
 }
 
 TEST(CliCentreline, PhantomMaskToAllFormats) {
@@ -156,18 +202,17 @@ TEST(CliCentreline, VmtkAortaSurfaceAndLevelSet) {
   const vasculab::Centreline cm = vasculab::read_centreline_file(dir / "m.vtp");
   EXPECT_EQ(vasculab::summarize_centreline(cs).branches, 3u);
   EXPECT_EQ(vasculab::summarize_centreline(cm).branches, 3u);
-  // the surface (RAS -> LPS) and the level set (LPS) give the same vessel: mean distance < 1 mm
-  double sum = 0.0;
-  for (const auto& n : cs.nodes) {
-    double best = 1e300;
-    for (const auto& e : cm.edges) {
-      const vasculab::Vec3 a = cm.nodes[static_cast<size_t>(e[0])].position_mm, b = cm.nodes[static_cast<size_t>(e[1])].position_mm;
-      const double t = std::clamp((n.position_mm - a).dot(b - a) / std::max((b - a).squaredNorm(), 1e-12), 0.0, 1.0);
-      best = std::min(best, (a + t * (b - a) - n.position_mm).norm());
-    }
-    sum += best;
-  }
-  EXPECT_LT(sum / static_cast<double>(cs.nodes.size()), 1.0);
+  // the surface (RAS -> LPS, VMTK's marching cubes) and the level set (LPS voxels) are two
+  // independent descriptions of one lumen: their centrelines must agree as the issue asks of a
+  // reference (end zones within one radius of an end left out)
+  const Agreement ab = agreement(cs, cm), ba = agreement(cm, cs);
+  std::printf("aorta surface vs level set: mean %.3f / %.3f mm, within 2 mm %.1f%% / %.1f%%, median radius diff %.1f%%\n",
+              ab.mean_mm, ba.mean_mm, 100 * ab.within_2mm, 100 * ba.within_2mm, 100 * ab.median_radius_rel);
+  EXPECT_LT(ab.mean_mm, 1.0);
+  EXPECT_LT(ba.mean_mm, 1.0);
+  EXPECT_GE(ab.within_2mm, 0.95);
+  EXPECT_GE(ba.within_2mm, 0.95);
+  EXPECT_LE(ab.median_radius_rel, 0.15);
 }
 
 TEST(CliCentreline, BadInputIsRefusedWithItsName) {

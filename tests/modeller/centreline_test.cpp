@@ -14,6 +14,7 @@
 #include "vasculab/modeller/image_io.h"
 #include "vasculab/modeller/mesh_io.h"
 #include "vasculab/modeller/phantom.h"
+#include "vasculab/modeller/reconstruct.h"
 
 namespace vasculab {
 namespace {
@@ -207,6 +208,100 @@ TEST(Centreline, RootOptionPicksTheNearestEnd) {
   EXPECT_LT((c.nodes[static_cast<size_t>(c.branches[0].nodes.front())].position_mm - femoral).norm(), 10.0);
   EXPECT_EQ(c.branches[0].parent, -1);
   for (size_t b = 1; b < c.branches.size(); ++b) EXPECT_GE(c.branches[b].parent, 0);
+}
+
+constexpr double kPi = 3.14159265358979323846;
+
+/// a ring of tube radius 3 mm (centre radius 20 mm, in the z = 0 plane) with a stem along +x,
+/// drawn from its own centreline as round cones
+Image<uint8_t> ring_with_stem() {
+  Centreline c;
+  std::vector<int32_t> ring;
+  for (int k = 0; k < 64; ++k) {
+    const double a = 2 * kPi * k / 64;
+    ring.push_back(c.add_node(Vec3(20 * std::cos(a), 20 * std::sin(a), 0), 3.0));
+  }
+  ring.push_back(ring.front());
+  c.add_branch("ring", ring);
+  c.add_branch("stem", {ring.front(), c.add_node(Vec3(50, 0, 0), 3.0)});
+  ImageGeometry g;
+  g.size = {80, 56, 16};
+  g.origin_mm = Vec3(-27.5, -27.5, -7.5);
+  return draw_centreline_tubes(g, c);
+}
+
+TEST(Centreline, LoopsOnlyWhenAllowed) {
+  const Image<uint8_t> mask = ring_with_stem();
+  const CentrelineSummary tree = summarize_centreline(centreline_from_mask(mask));
+  EXPECT_EQ(tree.loops, 0u);
+  CentrelineOptions o;
+  o.graph.allow_loops = true;
+  const Centreline c = centreline_from_mask(mask, o);
+  const CentrelineSummary loop = summarize_centreline(c);
+  EXPECT_EQ(loop.loops, 1u);
+  EXPECT_EQ(loop.bifurcations, 1u);
+  EXPECT_EQ(loop.endpoints, 1u);
+  // the loop follows the ring: every point within 0.6 voxel of the circle or the stem (the
+  // junction node, placed by the skeleton, is the least exact)
+  for (const auto& n : c.nodes) {
+    const Vec3& p = n.position_mm;
+    const double to_ring = std::hypot(std::hypot(p.x(), p.y()) - 20.0, p.z());
+    const double to_stem = p.x() >= 20 ? std::hypot(p.y(), p.z()) : 1e9;
+    EXPECT_LT(std::min(to_ring, to_stem), 0.6) << p.transpose();
+  }
+}
+
+/// a closed 64-sided tube of radius r along z from z0 to z1
+SurfaceMesh tube_surface(double r, double z0, double z1) {
+  SurfaceMesh m;
+  const int seg = 64, rings = 30;
+  for (int ring = 0; ring <= rings; ++ring)
+    for (int s = 0; s < seg; ++s) {
+      const double a = 2 * kPi * s / seg;
+      m.vertices_mm.emplace_back(r * std::cos(a), r * std::sin(a), z0 + (z1 - z0) * ring / rings);
+    }
+  const int32_t bottom = static_cast<int32_t>(m.vertices_mm.size());
+  m.vertices_mm.emplace_back(0, 0, z0);
+  m.vertices_mm.emplace_back(0, 0, z1);
+  auto v = [&](int ring, int s) { return static_cast<int32_t>(ring * seg + (s % seg)); };
+  for (int ring = 0; ring < rings; ++ring)
+    for (int s = 0; s < seg; ++s) {
+      m.triangles.push_back({v(ring, s), v(ring, s + 1), v(ring + 1, s + 1)});
+      m.triangles.push_back({v(ring, s), v(ring + 1, s + 1), v(ring + 1, s)});
+    }
+  for (int s = 0; s < seg; ++s) {
+    m.triangles.push_back({bottom, v(0, s + 1), v(0, s)});
+    m.triangles.push_back({bottom + 1, v(rings, s), v(rings, s + 1)});
+  }
+  return m;
+}
+
+TEST(Centreline, SurfaceGivesExactRadiiDistanceMapCloseOnes) {
+  const double r = 4.0;
+  const SurfaceMesh tube = tube_surface(r, -20, 20);
+  ImageGeometry g;
+  g.size = {24, 24, 50};
+  g.spacing_mm = Vec3(0.5, 0.5, 1.0);
+  g.origin_mm = Vec3(-5.75, -5.75, -24.5);
+  const Image<uint8_t> mask = voxelise_surface(tube, g);
+  const double inradius = r * std::cos(kPi / 64);  // the polygon's, the exact answer
+  const Centreline exact = centreline_from_mask(mask, {}, &tube);
+  const Centreline dt = centreline_from_mask(mask);
+  size_t checked = 0;
+  for (const Centreline* c : {&exact, &dt})
+    for (const auto& n : c->nodes) {
+      if (std::abs(n.position_mm.z()) > 20 - 2 * r) continue;
+      ++checked;
+      EXPECT_LT(std::hypot(n.position_mm.x(), n.position_mm.y()), 0.25);
+      if (c == &exact) {
+        // distance to the facets from a point within 0.25 mm of the axis
+        EXPECT_NEAR(n.radius_mm, inradius, 0.26);
+        EXPECT_NEAR(n.radius_mm, inradius - std::hypot(n.position_mm.x(), n.position_mm.y()), 0.02);
+      } else {
+        EXPECT_NEAR(n.radius_mm, r, 0.5 * 0.5);  // half the in-plane voxel
+      }
+    }
+  EXPECT_GT(checked, 20u);
 }
 
 TEST(Centreline, BadOptionsAreNamed) {

@@ -15,7 +15,7 @@ namespace vasculab {
 class Progress;
 
 struct CentrelineOptions {
-  SkeletonOptions skeleton;          ///< thinness and border handling of the skeletal points
+  SkeletonOptions skeleton;          ///< thinness, ridge tolerance and border handling of the skeletal points
   CentrelineGraphOptions graph;      ///< MST, merging, pruning, loops
   /// Point spacing along each branch, mm (0: the smallest voxel spacing of the mask, or the
   /// points' median nearest-neighbour distance for bare skeletal points).

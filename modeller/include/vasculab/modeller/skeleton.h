@@ -18,6 +18,11 @@ struct SkeletonOptions {
   /// its in-image 26 neighbours (background neighbours count 0), i.e. its sphere is likely covered
   /// by theirs. 0 keeps the thick skeleton (every local maximum).
   double thinness_mm = 0.0;
+  /// Ridge tolerance (mm, >= 0): a voxel still counts as a local maximum when no neighbour's
+  /// distance exceeds its own by more than this. 0 is the thesis's non-strict local maximum; a
+  /// fraction of a voxel keeps the ridge of a tapering vessel, whose distance rises along its axis
+  /// and so has few exact maxima.
+  double tolerance_mm = 0.0;
   /// false (default): the outside of the image counts as inside the object, so a vessel cut by
   /// the image border keeps its full radius and centred ridge up to the border (no fragmentation,
   /// no points forced onto the border). true: the outside is background, as a plain distance

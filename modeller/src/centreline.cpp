@@ -172,6 +172,34 @@ double radius_at(const Grid& grid, const std::vector<uint8_t>& mask, const Vec3&
   return std::sqrt(best2);
 }
 
+/// Moves p within the plane normal to t onto the ridge of the distance to the background (the
+/// medial axis): the sampled position of largest exact distance (radius_at) within `reach_mm`,
+/// searched on a shrinking 7x7 pattern. Used where a cross-section has no centroid of its own (a
+/// side branch's first millimetres inside its parent's lumen).
+void ridge_point(const Grid& grid, const std::vector<uint8_t>& mask, const std::vector<float>& distance, Vec3& p,
+                 const Vec3& t, double reach_mm, bool border_is_background) {
+  const Vec3 tn = t.normalized();
+  const Vec3 u = tn.unitOrthogonal(), v = tn.cross(u);
+  auto value = [&](const Vec3& q) {
+    if (!grid.inside(mask, q)) return -1.0;
+    return radius_at(grid, mask, q, grid.trilinear(distance, grid.index_of(q)), border_is_background);
+  };
+  double best = value(p);
+  if (best < 0.0) return;
+  const Vec3 start = p;
+  for (double step = reach_mm / 3.0; step > 0.05 * grid.h_min; step *= 0.5) {
+    Vec3 centre = p;
+    for (int a = -3; a <= 3; ++a)
+      for (int b = -3; b <= 3; ++b) {
+        if (a == 0 && b == 0) continue;
+        const Vec3 q = centre + step * (a * u + b * v);
+        if ((q - start).norm() > reach_mm) continue;
+        const double f = value(q);
+        if (f > best) best = f, p = q;
+      }
+  }
+}
+
 /// one Laplacian step (weight 0.5) on the interior points of a polyline
 void smooth_once(std::vector<Vec3>& pts) {
   if (pts.size() < 3) return;
@@ -324,7 +352,13 @@ Centreline refine(const Centreline& c, const CentrelineOptions& options, const L
           Vec3 t = i == 0 ? w.p[1] - w.p[0] : i + 1 == n ? w.p[n - 1] - w.p[n - 2] : w.p[i + 1] - w.p[i - 1];
           if (t.norm() < 1e-9) continue;
           const double rq = std::max(grid->trilinear(lumen.distance->voxels, grid->index_of(w.p[i])), grid->h_min);
-          if (junction_near(w.p[i], rq)) continue;
+          if (junction_near(w.p[i], rq)) {
+            // inside the parent's lumen: follow the medial ridge instead of a cross-section
+            if (i > 0 && i + 1 < n && pass == 0)
+              ridge_point(*grid, lumen.mask->voxels, lumen.distance->voxels, w.p[i], t, 0.5 * rq + grid->h_max,
+                          options.skeleton.border_is_background);
+            continue;
+          }
           // an end on the image border (a vessel cut by the field of view): its cross-section is
           // the border slice itself, and it stays on that slice
           int face_axis = -1;

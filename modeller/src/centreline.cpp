@@ -282,6 +282,158 @@ Centreline trim_end_tips(const Centreline& c) {
   return out;
 }
 
+/// A junction where several side branches meet a vessel that goes on through it (degree >= 4:
+/// the skeleton gave their ostia one node) is split along the through vessel: each side branch
+/// gets its own junction where its axis comes closest to the through vessel's axis, when those
+/// points are more than max(2 voxels, 0.2 r) apart. `h_mm` is the voxel size; `root` the root node.
+Centreline split_crowded_junctions(const Centreline& c, double h_mm) {
+  CentrelineGraph g = graph_of(c);
+  const size_t n0 = g.nodes.size();
+  std::vector<std::vector<int32_t>> adj(n0);
+  for (const auto& e : g.edges) adj[static_cast<size_t>(e[0])].push_back(e[1]), adj[static_cast<size_t>(e[1])].push_back(e[0]);
+  bool changed = false;
+  std::set<std::pair<int32_t, int32_t>> removed;
+  std::vector<std::array<int32_t, 2>> added;
+  auto pos = [&](int32_t i) { return g.nodes[static_cast<size_t>(i)].position_mm; };
+  for (size_t jn = 0; jn < n0; ++jn) {
+    if (adj[jn].size() < 4) continue;
+    const int32_t J = static_cast<int32_t>(jn);
+    const double rJ = g.nodes[jn].radius_mm;
+    // each incident chain from J, up to the next junction or end
+    struct Arm {
+      std::vector<int32_t> chain;  // J excluded
+      std::vector<double> arc;     // arc from J to each chain node
+      Vec3 u;
+      double r = 0.0;
+    };
+    std::vector<Arm> arms;
+    for (int32_t first : adj[jn]) {
+      Arm a;
+      int32_t prev = J, cur = first;
+      double s = 0.0;
+      for (;;) {
+        s += (pos(cur) - pos(prev)).norm();
+        a.chain.push_back(cur);
+        a.arc.push_back(s);
+        if (adj[static_cast<size_t>(cur)].size() != 2 || s > 6.0 * rJ) break;
+        const int32_t next = adj[static_cast<size_t>(cur)][0] == prev ? adj[static_cast<size_t>(cur)][1] : adj[static_cast<size_t>(cur)][0];
+        prev = cur, cur = next;
+      }
+      // direction and size a little way out
+      const double at = 1.5 * rJ;
+      size_t k = 0;
+      while (k + 1 < a.chain.size() && a.arc[k] < at) ++k;
+      a.u = (pos(a.chain[k]) - pos(J)).normalized();
+      std::vector<double> rs;
+      for (size_t q = 0; q < a.chain.size(); ++q)
+        if (a.arc[q] > rJ) rs.push_back(g.nodes[static_cast<size_t>(a.chain[q])].radius_mm);
+      if (rs.empty()) rs.push_back(g.nodes[static_cast<size_t>(a.chain.back())].radius_mm);
+      std::nth_element(rs.begin(), rs.begin() + static_cast<std::ptrdiff_t>(rs.size() / 2), rs.end());
+      a.r = rs[rs.size() / 2];
+      arms.push_back(std::move(a));
+    }
+    // the through vessel: the most opposite pair of wide arms
+    int ta = -1, tb = -1;
+    double best = 0.5;
+    for (size_t a = 0; a < arms.size(); ++a)
+      for (size_t b = a + 1; b < arms.size(); ++b)
+        if (arms[a].r >= 0.6 * rJ && arms[b].r >= 0.6 * rJ && -arms[a].u.dot(arms[b].u) > best)
+          best = -arms[a].u.dot(arms[b].u), ta = static_cast<int>(a), tb = static_cast<int>(b);
+    if (ta < 0) continue;
+    const Vec3 w = (arms[static_cast<size_t>(ta)].u - arms[static_cast<size_t>(tb)].u).normalized();
+    // where each side arm's axis meets the through axis J + tau w
+    struct Side {
+      size_t arm;
+      double tau;
+    };
+    std::vector<Side> sides;
+    for (size_t a = 0; a < arms.size(); ++a) {
+      if (static_cast<int>(a) == ta || static_cast<int>(a) == tb) continue;
+      const Arm& arm = arms[a];
+      const double s1 = rJ + arm.r, s2 = rJ + 3.0 * arm.r;
+      size_t k1 = 0, k2 = 0;
+      while (k1 + 1 < arm.chain.size() && arm.arc[k1] < s1) ++k1;
+      while (k2 + 1 < arm.chain.size() && arm.arc[k2] < s2) ++k2;
+      if (k2 <= k1) continue;
+      const Vec3 q1 = pos(arm.chain[k1]), d = (pos(arm.chain[k2]) - q1).normalized();
+      // closest approach of the lines J + tau w and q1 + sigma d
+      const Vec3 r0 = pos(J) - q1;
+      const double b = w.dot(d), den = 1.0 - b * b;
+      if (den < 1e-6) continue;
+      const double tau = (b * d.dot(r0) - w.dot(r0)) / den;
+      sides.push_back({a, std::clamp(tau, -0.9 * rJ, 0.9 * rJ)});
+    }
+    if (sides.size() < 2) continue;
+    std::sort(sides.begin(), sides.end(), [](const Side& x, const Side& y) { return x.tau < y.tau; });
+    const double gap = std::max(2.0 * h_mm, 0.2 * rJ);
+    std::vector<std::vector<Side>> groups{{sides[0]}};
+    for (size_t k = 1; k < sides.size(); ++k) {
+      if (sides[k].tau - groups.back().back().tau > gap) groups.emplace_back();
+      groups.back().push_back(sides[k]);
+    }
+    if (groups.size() < 2) continue;
+    // the group nearest J keeps it; the others get a node on the through arm on their side
+    size_t keep = 0;
+    auto mean_tau = [](const std::vector<Side>& grp) {
+      double t = 0.0;
+      for (const Side& sd : grp) t += sd.tau;
+      return t / static_cast<double>(grp.size());
+    };
+    for (size_t q = 1; q < groups.size(); ++q)
+      if (std::abs(mean_tau(groups[q])) < std::abs(mean_tau(groups[keep]))) keep = q;
+    for (size_t q = 0; q < groups.size(); ++q) {
+      if (q == keep) continue;
+      const double tau = mean_tau(groups[q]);
+      const Arm& through = arms[static_cast<size_t>(tau > 0 ? ta : tb)];
+      const double at = std::abs(tau);
+      // the through arm's segment that holds arc `at`
+      size_t k = 0;
+      while (k + 1 < through.chain.size() && through.arc[k] < at) ++k;
+      if (through.arc[k] < at) continue;
+      const int32_t p0 = k == 0 ? J : through.chain[k - 1], p1 = through.chain[k];
+      const double a0 = k == 0 ? 0.0 : through.arc[k - 1];
+      const double f = (at - a0) / std::max(through.arc[k] - a0, 1e-12);
+      if (removed.count({std::min(p0, p1), std::max(p0, p1)})) continue;  // already split there
+      const auto& n0n = g.nodes[static_cast<size_t>(p0)];
+      const auto& n1n = g.nodes[static_cast<size_t>(p1)];
+      const int32_t N = static_cast<int32_t>(g.nodes.size());
+      g.nodes.push_back({n0n.position_mm + f * (n1n.position_mm - n0n.position_mm),
+                         n0n.radius_mm + f * (n1n.radius_mm - n0n.radius_mm)});
+      removed.insert({std::min(p0, p1), std::max(p0, p1)});
+      added.push_back({p0, N});
+      added.push_back({N, p1});
+      // each side arm of the group leaves from N, without its nodes nearer than `at` to J
+      for (const Side& sd : groups[q]) {
+        const Arm& arm = arms[sd.arm];
+        size_t first = 0;
+        while (first + 1 < arm.chain.size() && arm.arc[first] < at) ++first;
+        removed.insert({std::min(J, arm.chain[0]), std::max(J, arm.chain[0])});
+        for (size_t m = 0; m < first; ++m)
+          removed.insert({std::min(arm.chain[m], arm.chain[m + 1]), std::max(arm.chain[m], arm.chain[m + 1])});
+        added.push_back({N, arm.chain[first]});
+      }
+      changed = true;
+    }
+  }
+  if (!changed) return c;
+  std::vector<std::array<int32_t, 2>> edges;
+  for (const auto& e : g.edges)
+    if (!removed.count({std::min(e[0], e[1]), std::max(e[0], e[1])})) edges.push_back(e);
+  edges.insert(edges.end(), added.begin(), added.end());
+  // drop nodes left without an edge, keep the root (the first branch's first node) as root
+  std::vector<int32_t> renum(g.nodes.size(), -1);
+  CentrelineGraph h;
+  for (const auto& e : edges)
+    for (int32_t v : e)
+      if (renum[static_cast<size_t>(v)] < 0) {
+        renum[static_cast<size_t>(v)] = static_cast<int32_t>(h.nodes.size());
+        h.nodes.push_back(g.nodes[static_cast<size_t>(v)]);
+      }
+  for (const auto& e : edges) h.edges.push_back({renum[static_cast<size_t>(e[0])], renum[static_cast<size_t>(e[1])]});
+  const int32_t root = c.branches.empty() ? -1 : renum[static_cast<size_t>(c.branches.front().nodes.front())];
+  return centreline_from_graph(h, root);
+}
+
 /// what refine() may use: a mask and its distance map (both or neither), a surface for radii
 struct Lumen {
   const Image<uint8_t>* mask = nullptr;
@@ -450,6 +602,7 @@ Centreline refine(const Centreline& c, const CentrelineOptions& options, const L
     }
   }
   progress.update(1.0);
+  if (grid) out = split_crowded_junctions(out, grid->h_max);
   return trim_end_tips(out);
 }
 

@@ -148,6 +148,27 @@ TEST(Centreline, PhantomMatchesGroundTruth) {
   EXPECT_LE(percentile(back, 0.90), 1.0 * h);
 }
 
+TEST(Centreline, PhantomAtCoarserGrids) {
+  // the same anatomy sampled at 1.5 and 2 mm: topology and accuracy in voxels hold
+  for (double h : {1.5, 2.0}) {
+    PhantomOptions o;
+    o.size = {static_cast<int64_t>(150 / h), static_cast<int64_t>(130 / h), static_cast<int64_t>(300 / h)};
+    o.spacing_mm = Vec3::Constant(h);
+    const Phantom ph = make_phantom(o);
+    const Centreline c = centreline_from_mask(ph.lumen);
+    const Accuracy a = accuracy(c, ph.centreline, h);
+    std::printf("phantom %.1f mm: mean %.3f mm, p95 %.3f mm, radius outside tolerance %.1f%%\n", h, a.mean_mm, a.p95_mm,
+                100 * a.radius_bad_fraction);
+    EXPECT_LE(a.mean_mm, 0.5 * h) << h;
+    EXPECT_LE(a.p95_mm, 1.0 * h) << h;
+    EXPECT_LE(a.radius_bad_fraction, 0.05) << h;
+    const CentrelineSummary ours = summarize_centreline(c), truth = summarize_centreline(ph.centreline);
+    EXPECT_EQ(ours.branches, truth.branches) << h;
+    EXPECT_EQ(ours.bifurcations, truth.bifurcations) << h;
+    for (const auto& n : c.nodes) EXPECT_TRUE(inside(ph.lumen, n.position_mm)) << h << ": " << n.position_mm.transpose();
+  }
+}
+
 TEST(Centreline, SplitVolumeJoinsToTheWhole) {
   const Phantom& ph = phantom_1mm();
   const ImageGeometry& g = ph.lumen.geometry;

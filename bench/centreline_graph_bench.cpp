@@ -10,6 +10,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "vasculab/modeller/centreline.h"
 #include "vasculab/modeller/centreline_graph.h"
 
 namespace {
@@ -119,6 +120,26 @@ void BM_CentrelineGraph100k(benchmark::State& state) {
   state.counters["parts"] = static_cast<double>(st.parts);
 }
 BENCHMARK(BM_CentrelineGraph100k)->Unit(benchmark::kMillisecond);
+
+/// the same points all the way to a centreline: graph, branches from the root, resampled and
+/// smoothed branches (no mask: no recentring)
+void BM_CentrelineFromPoints100k(benchmark::State& state) {
+  const Spheres& s = points();
+  SkeletalPoints sk;
+  sk.points_mm = s.c;
+  sk.radius_mm = s.r;
+  CentrelineOptions o;
+  o.spacing_mm = 0.5;
+  size_t branches = 0;
+  for (auto _ : state) {
+    const Centreline c = centreline_from_points(sk, o);
+    branches = c.branches.size();
+    benchmark::DoNotOptimize(c.nodes.data());
+  }
+  state.counters["points"] = static_cast<double>(s.c.size());
+  state.counters["branches"] = static_cast<double>(branches);
+}
+BENCHMARK(BM_CentrelineFromPoints100k)->Unit(benchmark::kMillisecond);
 
 /// the kd-tree Borůvka minimum spanning tree alone
 void BM_SphereGapMst100k(benchmark::State& state) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <map>
 #include <set>
@@ -430,6 +431,146 @@ Centreline split_crowded_junctions(const Centreline& c, double h_mm) {
         h.nodes.push_back(g.nodes[static_cast<size_t>(v)]);
       }
   for (const auto& e : edges) h.edges.push_back({renum[static_cast<size_t>(e[0])], renum[static_cast<size_t>(e[1])]});
+  // a split only moves where branches meet: it must not close a loop (odd configurations, such
+  // as two crowded junctions sharing an arm, are left as they were)
+  auto cycle_rank = [](const CentrelineGraph& x) {
+    std::vector<int32_t> parent(x.nodes.size());
+    std::iota(parent.begin(), parent.end(), 0);
+    std::function<int32_t(int32_t)> find = [&](int32_t v) { return parent[static_cast<size_t>(v)] == v ? v : parent[static_cast<size_t>(v)] = find(parent[static_cast<size_t>(v)]); };
+    size_t rank = 0;
+    for (const auto& e : x.edges) {
+      const int32_t a = find(e[0]), b = find(e[1]);
+      if (a == b) ++rank;
+      else parent[static_cast<size_t>(a)] = b;
+    }
+    return rank;
+  };
+  if (cycle_rank(h) != cycle_rank(graph_of(c))) return c;
+  const int32_t root = c.branches.empty() ? -1 : renum[static_cast<size_t>(c.branches.front().nodes.front())];
+  return centreline_from_graph(h, root);
+}
+
+/// Spurs once more on the final centreline, whose radii are measured rather than merged: an end
+/// branch shorter than max(prune_mm, its junction's radius), i.e. lying within its parent's lumen,
+/// goes (an end on the image border: shorter than prune_mm), the longest staying when all of a
+/// junction's end branches would. What it catches are hairs that tip trimming shortened; the
+/// graph already applied the full rule (prune_ratio). `on_border(p)` says whether an end lies on
+/// the image border.
+Centreline prune_final(const Centreline& c, const CentrelineGraphOptions& o,
+                       const std::function<bool(const Vec3&)>& on_border) {
+  if (!(o.prune_mm > 0.0 || o.prune_ratio > 0.0)) return c;
+  Centreline cur = c;
+  for (int pass = 0; pass < 20; ++pass) {
+    std::vector<int> degree(cur.nodes.size(), 0);
+    for (const auto& e : cur.edges) ++degree[static_cast<size_t>(e[0])], ++degree[static_cast<size_t>(e[1])];
+    struct Spur {
+      size_t branch;
+      int32_t junction;
+      double length;
+    };
+    std::map<int32_t, std::vector<Spur>> by_junction;
+    std::map<int32_t, int> terminal_count;
+    for (size_t b = 0; b < cur.branches.size(); ++b) {
+      const auto& ids = cur.branches[b].nodes;
+      const int32_t a = ids.front(), z = ids.back();
+      const bool a_end = degree[static_cast<size_t>(a)] == 1, z_end = degree[static_cast<size_t>(z)] == 1;
+      if (a_end == z_end) continue;  // a whole part, or between junctions
+      const int32_t end = a_end ? a : z, junction = a_end ? z : a;
+      if (degree[static_cast<size_t>(junction)] < 3) continue;
+      ++terminal_count[junction];
+      const double length = cur.branch_length_mm(b);
+      const double threshold = on_border(cur.nodes[static_cast<size_t>(end)].position_mm)
+                                   ? o.prune_mm
+                                   : std::max(o.prune_mm, cur.nodes[static_cast<size_t>(junction)].radius_mm);
+      if (length < threshold) by_junction[junction].push_back({b, junction, length});
+    }
+    std::set<size_t> doomed;
+    for (auto& [j, spurs] : by_junction) {
+      const int left = degree[static_cast<size_t>(j)] - static_cast<int>(spurs.size());
+      if (left <= 1) {
+        // keep the longest: it carries the vessel on
+        std::sort(spurs.begin(), spurs.end(), [](const Spur& x, const Spur& y) { return x.length > y.length; });
+        spurs.erase(spurs.begin());
+      }
+      for (const Spur& sp : spurs) doomed.insert(sp.branch);
+    }
+    if (doomed.empty()) break;
+    CentrelineGraph g;
+    g.nodes = cur.nodes;
+    for (size_t b = 0; b < cur.branches.size(); ++b) {
+      if (doomed.count(b)) continue;
+      const auto& ids = cur.branches[b].nodes;
+      for (size_t i = 1; i < ids.size(); ++i) g.edges.push_back({ids[i - 1], ids[i]});
+    }
+    // drop the nodes left without an edge and rebuild the branches from the same root
+    std::vector<int32_t> renum(g.nodes.size(), -1);
+    CentrelineGraph h;
+    for (const auto& e : g.edges)
+      for (int32_t v : e)
+        if (renum[static_cast<size_t>(v)] < 0) {
+          renum[static_cast<size_t>(v)] = static_cast<int32_t>(h.nodes.size());
+          h.nodes.push_back(g.nodes[static_cast<size_t>(v)]);
+        }
+    for (const auto& e : g.edges) h.edges.push_back({renum[static_cast<size_t>(e[0])], renum[static_cast<size_t>(e[1])]});
+    if (h.edges.empty()) return c;
+    const int32_t root = cur.branches.empty() ? -1 : renum[static_cast<size_t>(cur.branches.front().nodes.front())];
+    cur = centreline_from_graph(h, root);
+  }
+  return cur;
+}
+
+/// Drops every part (connected component) each of whose nodes lies within a longer part's sphere
+/// grown by the node's own diameter: hairs and bumps along a rough wall that the skeleton could
+/// not link to their vessel.
+Centreline drop_covered_parts(const Centreline& c) {
+  const CentrelineGraph g = graph_of(c);
+  const size_t n = g.nodes.size();
+  std::vector<std::vector<int32_t>> adj(n);
+  for (const auto& e : g.edges) adj[static_cast<size_t>(e[0])].push_back(e[1]), adj[static_cast<size_t>(e[1])].push_back(e[0]);
+  std::vector<int> part(n, -1);
+  std::vector<double> length;
+  int parts = 0;
+  for (size_t s0 = 0; s0 < n; ++s0) {
+    if (part[s0] >= 0 || adj[s0].empty()) continue;
+    std::vector<int32_t> stack{static_cast<int32_t>(s0)};
+    part[s0] = parts;
+    double len = 0.0;
+    while (!stack.empty()) {
+      const int32_t u = stack.back();
+      stack.pop_back();
+      for (int32_t v : adj[static_cast<size_t>(u)]) {
+        if (v > u) len += (g.nodes[static_cast<size_t>(u)].position_mm - g.nodes[static_cast<size_t>(v)].position_mm).norm();
+        if (part[static_cast<size_t>(v)] < 0) part[static_cast<size_t>(v)] = parts, stack.push_back(v);
+      }
+    }
+    length.push_back(len);
+    ++parts;
+  }
+  if (parts < 2) return c;
+  std::vector<char> drop(static_cast<size_t>(parts), 0);
+  for (int q = 0; q < parts; ++q) {
+    bool covered = true;
+    for (size_t i = 0; i < n && covered; ++i) {
+      if (part[i] != q) continue;
+      bool in = false;
+      for (size_t k = 0; k < n && !in; ++k)
+        in = part[k] >= 0 && part[k] != q && !drop[static_cast<size_t>(part[k])] &&
+             length[static_cast<size_t>(part[k])] > length[static_cast<size_t>(q)] &&
+             (g.nodes[i].position_mm - g.nodes[k].position_mm).norm() < g.nodes[k].radius_mm + 2.0 * g.nodes[i].radius_mm;
+      covered = in;
+    }
+    drop[static_cast<size_t>(q)] = covered ? 1 : 0;
+  }
+  if (std::none_of(drop.begin(), drop.end(), [](char d) { return d != 0; })) return c;
+  std::vector<int32_t> renum(n, -1);
+  CentrelineGraph h;
+  for (size_t i = 0; i < n; ++i)
+    if (part[i] >= 0 && !drop[static_cast<size_t>(part[i])]) {
+      renum[i] = static_cast<int32_t>(h.nodes.size());
+      h.nodes.push_back(g.nodes[i]);
+    }
+  for (const auto& e : g.edges)
+    if (renum[static_cast<size_t>(e[0])] >= 0) h.edges.push_back({renum[static_cast<size_t>(e[0])], renum[static_cast<size_t>(e[1])]});
   const int32_t root = c.branches.empty() ? -1 : renum[static_cast<size_t>(c.branches.front().nodes.front())];
   return centreline_from_graph(h, root);
 }
@@ -603,7 +744,18 @@ Centreline refine(const Centreline& c, const CentrelineOptions& options, const L
   }
   progress.update(1.0);
   if (grid) out = split_crowded_junctions(out, grid->h_max);
-  return trim_end_tips(out);
+  out = trim_end_tips(out);
+  if (!grid) return out;
+  const Grid* gp = &*grid;
+  if (options.graph.drop_small_parts) out = drop_covered_parts(out);
+  return prune_final(out, options.graph, [gp](const Vec3& p) {
+    const Vec3 c = gp->index_of(p);
+    for (int a = 0; a < 3; ++a) {
+      const double last = static_cast<double>(gp->g.size[a] - 1);
+      if (gp->g.size[a] > 1 && (c[a] < 0.75 || c[a] > last - 0.75)) return true;
+    }
+    return false;
+  });
 }
 
 int32_t root_node_of(const CentrelineGraph& graph, const CentrelineOptions& options) {

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <random>
 
 #include "test_support.h"
 #include "vasculab/common/error.h"
@@ -167,6 +168,36 @@ TEST(Centreline, PhantomAtCoarserGrids) {
     EXPECT_EQ(ours.bifurcations, truth.bifurcations) << h;
     for (const auto& n : c.nodes) EXPECT_TRUE(inside(ph.lumen, n.position_mm)) << h << ": " << n.position_mm.transpose();
   }
+}
+
+TEST(Centreline, RoughWallKeepsTopologyAndAccuracy) {
+  // 5% of the lumen's boundary voxels flipped (bumps outside, dents inside), seeded. The dents
+  // shrink the inscribed spheres, so radii are not compared with the smooth truth here
+  const Phantom& ph = phantom_1mm();
+  const ImageGeometry& g = ph.lumen.geometry;
+  Image<uint8_t> rough = ph.lumen;
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int64_t k = 1; k + 1 < g.size[2]; ++k)
+    for (int64_t j = 1; j + 1 < g.size[1]; ++j)
+      for (int64_t i = 1; i + 1 < g.size[0]; ++i) {
+        const uint8_t v = ph.lumen.at(i, j, k);
+        const bool boundary = ph.lumen.at(i - 1, j, k) != v || ph.lumen.at(i + 1, j, k) != v ||
+                              ph.lumen.at(i, j - 1, k) != v || ph.lumen.at(i, j + 1, k) != v ||
+                              ph.lumen.at(i, j, k - 1) != v || ph.lumen.at(i, j, k + 1) != v;
+        if (boundary && u(rng) < 0.05) rough.at(i, j, k) = v ? 0 : 1;
+      }
+  const Centreline c = centreline_from_mask(rough);
+  const Accuracy a = accuracy(c, ph.centreline, 1.0);
+  std::printf("rough wall: mean %.3f mm, p95 %.3f mm, radius outside tolerance %.1f%%\n", a.mean_mm, a.p95_mm,
+              100 * a.radius_bad_fraction);
+  EXPECT_LE(a.mean_mm, 0.5);
+  EXPECT_LE(a.p95_mm, 1.0);
+  const CentrelineSummary ours = summarize_centreline(c), truth = summarize_centreline(ph.centreline);
+  EXPECT_EQ(ours.branches, truth.branches);
+  EXPECT_EQ(ours.bifurcations, truth.bifurcations);
+  EXPECT_EQ(ours.parts, 1u);
+  for (const auto& n : c.nodes) EXPECT_TRUE(inside(rough, n.position_mm)) << n.position_mm.transpose();
 }
 
 TEST(Centreline, SplitVolumeJoinsToTheWhole) {

@@ -548,7 +548,12 @@ Centreline drop_covered_parts(const Centreline& c) {
   }
   if (parts < 2) return c;
   std::vector<char> drop(static_cast<size_t>(parts), 0);
+  std::vector<size_t> count(static_cast<size_t>(parts), 0);
+  for (size_t i = 0; i < n; ++i)
+    if (part[i] >= 0) ++count[static_cast<size_t>(part[i])];
   for (int q = 0; q < parts; ++q) {
+    // wall debris is a few points; a part of hundreds is a vessel (and would cost n^2 here)
+    if (count[static_cast<size_t>(q)] > 200) continue;
     bool covered = true;
     for (size_t i = 0; i < n && covered; ++i) {
       if (part[i] != q) continue;

@@ -15,6 +15,7 @@
 
 #include "vasculab/common/atomic_file.h"
 #include "vasculab/common/error.h"
+#include "text_records.h"
 
 namespace fs = std::filesystem;
 
@@ -36,70 +37,15 @@ std::string slurp(const fs::path& path) {
 
 // ---- SKELETON lexer: the same rules as the other thesis formats (FORMATS.md) -------------------
 
-struct Record {
-  int line = 0;
-  std::vector<std::string> tokens;
-};
+using text::fmt;
+using text::number;
+using text::Reader;
+using text::Record;
+using text::tokenize;
 
-struct Reader {
-  std::string source;
-  std::vector<Record> records;
-  size_t next = 0;
-  int last_line = 0;
-
-  [[noreturn]] void fail(int line, const std::string& detail) const {
-    throw InputError(source + ":" + std::to_string(line), detail);
-  }
-  bool done() const { return next >= records.size(); }
-  const Record& take(const std::string& expected) {
-    if (done()) fail(last_line, "the file ends early; expected " + expected);
-    return records[next++];
-  }
-};
-
-Reader tokenize(const std::string& text, const std::string& source) {
-  Reader r;
-  r.source = source;
-  std::istringstream in(text);
-  std::string raw;
-  int n = 0;
-  while (std::getline(in, raw)) {
-    ++n;
-    const size_t hash = raw.find('#');
-    if (hash != std::string::npos) raw.resize(hash);
-    Record rec;
-    rec.line = n;
-    std::string tok;
-    for (char c : raw) {
-      if (c == ' ' || c == '\t' || c == ',' || c == '\r' || c == '\f' || c == '\v') {
-        if (!tok.empty()) rec.tokens.push_back(std::move(tok)), tok.clear();
-      } else {
-        tok += c;
-      }
-    }
-    if (!tok.empty()) rec.tokens.push_back(std::move(tok));
-    if (!rec.tokens.empty()) r.records.push_back(std::move(rec));
-  }
-  r.last_line = std::max(n, 1);
-  return r;
-}
-
-double number(const Reader& r, const Record& rec, const std::string& tok, const char* what) {
-  errno = 0;
-  char* end = nullptr;
-  const double v = std::strtod(tok.c_str(), &end);
-  if (end == tok.c_str() || *end != '\0' || !std::isfinite(v) || errno == ERANGE)
-    r.fail(rec.line, "'" + tok + "' is not a finite number (" + what + ")");
-  return v;
-}
-
-int64_t whole(const Reader& r, const Record& rec, const std::string& tok, const char* what, int64_t min) {
-  errno = 0;
-  char* end = nullptr;
-  const long long v = std::strtoll(tok.c_str(), &end, 10);
-  if (end == tok.c_str() || *end != '\0' || errno == ERANGE || v < min || v > INT32_MAX)
-    r.fail(rec.line, "'" + tok + "' is not a whole number >= " + std::to_string(min) + " (" + what + ")");
-  return v;
+// point numbers and counts fit the int32 node indices
+int64_t whole32(const Reader& r, const Record& rec, const std::string& tok, const char* what, int64_t min) {
+  return text::whole(r, rec, tok, what, min, INT32_MAX);
 }
 
 // "KEYWORD [count]" or "KEYWORD" then the count alone on the next record
@@ -112,16 +58,10 @@ int64_t header(Reader& r, const std::string& keyword, const char* what) {
     r.fail(h.line, "expected the header '" + keyword + "', found '" + h.tokens[0] + "'");
   }
   if (h.tokens.size() > 2) r.fail(h.line, "the header holds '" + keyword + "' and at most a count");
-  if (h.tokens.size() == 2) return whole(r, h, h.tokens[1], what, 0);
+  if (h.tokens.size() == 2) return whole32(r, h, h.tokens[1], what, 0);
   const Record& c = r.take(std::string("the ") + what);
   if (c.tokens.size() != 1) r.fail(c.line, std::string("expected the ") + what + " alone on this line");
-  return whole(r, c, c.tokens[0], what, 0);
-}
-
-std::string fmt(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  return buf;
+  return whole32(r, c, c.tokens[0], what, 0);
 }
 
 // parents recovered from the branch order: the earlier branch holding a branch's first node
@@ -339,12 +279,12 @@ Centreline parse_skeleton(const std::string& text, const std::string& source) {
     if (rec.tokens[0] == "POINTS")
       r.fail(rec.line, "'POINTS' after " + std::to_string(b) + " branch records; the header's count is " +
                            std::to_string(nb));
-    const int64_t n = whole(r, rec, rec.tokens[0], "point count of the branch", 2);
+    const int64_t n = whole32(r, rec, rec.tokens[0], "point count of the branch", 2);
     if (rec.tokens.size() - 1 != static_cast<size_t>(n))
       r.fail(rec.line, std::to_string(rec.tokens.size() - 1) + " point numbers after the count " + std::to_string(n) +
                            "; a branch record holds exactly its count of point numbers");
     RawBranch rb{rec.line, {}};
-    for (int64_t k = 0; k < n; ++k) rb.ids.push_back(whole(r, rec, rec.tokens[1 + k], "point number", 0));
+    for (int64_t k = 0; k < n; ++k) rb.ids.push_back(whole32(r, rec, rec.tokens[1 + k], "point number", 0));
     raw.push_back(std::move(rb));
   }
   const int64_t np = header(r, "POINTS", "point count");

@@ -10,77 +10,18 @@
 
 #include "vasculab/common/atomic_file.h"
 #include "vasculab/common/error.h"
+#include "text_records.h"
 
 namespace vasculab {
 
 namespace {
 
-// a meaningful line: its 1-based number and its tokens (comments and separators removed)
-struct Record {
-  int line = 0;
-  std::vector<std::string> tokens;
-};
-
-struct Reader {
-  std::string source;
-  std::vector<Record> records;
-  size_t next = 0;
-  int last_line = 0;  // number of the file's last line (for "file ends" errors)
-
-  [[noreturn]] void fail(int line, const std::string& detail) const {
-    throw InputError(source + ":" + std::to_string(line), detail);
-  }
-  bool done() const { return next >= records.size(); }
-  const Record& take(const std::string& expected) {
-    if (done()) fail(last_line, "the file ends early; expected " + expected);
-    return records[next++];
-  }
-};
-
-Reader tokenize(const std::string& text, const std::string& source) {
-  Reader r;
-  r.source = source;
-  std::istringstream in(text);
-  std::string raw;
-  int n = 0;
-  while (std::getline(in, raw)) {
-    ++n;
-    const size_t hash = raw.find('#');
-    if (hash != std::string::npos) raw.resize(hash);
-    Record rec;
-    rec.line = n;
-    std::string tok;
-    for (char c : raw) {
-      if (c == ' ' || c == '\t' || c == ',' || c == '\r' || c == '\f' || c == '\v') {
-        if (!tok.empty()) rec.tokens.push_back(std::move(tok)), tok.clear();
-      } else {
-        tok += c;
-      }
-    }
-    if (!tok.empty()) rec.tokens.push_back(std::move(tok));
-    if (!rec.tokens.empty()) r.records.push_back(std::move(rec));
-  }
-  r.last_line = std::max(n, 1);
-  return r;
-}
-
-double number(const Reader& r, const Record& rec, const std::string& tok, const char* what) {
-  errno = 0;
-  char* end = nullptr;
-  const double v = std::strtod(tok.c_str(), &end);
-  if (end == tok.c_str() || *end != '\0' || !std::isfinite(v) || errno == ERANGE)
-    r.fail(rec.line, "'" + tok + "' is not a finite number (" + what + ")");
-  return v;
-}
-
-int64_t whole(const Reader& r, const Record& rec, const std::string& tok, const char* what, int64_t min) {
-  char* end = nullptr;
-  errno = 0;
-  const long long v = std::strtoll(tok.c_str(), &end, 10);
-  if (end == tok.c_str() || *end != '\0' || errno == ERANGE || v < min)
-    r.fail(rec.line, "'" + tok + "' is not a whole number >= " + std::to_string(min) + " (" + what + ")");
-  return v;
-}
+using text::fmt;
+using text::number;
+using text::Reader;
+using text::Record;
+using text::tokenize;
+using text::whole;
 
 // "KEYWORD [count]" or "KEYWORD" then "count" on the next meaningful line; returns the count
 int64_t header(Reader& r, const std::string& keyword, const char* what) {
@@ -98,12 +39,6 @@ int64_t header(Reader& r, const std::string& keyword, const char* what) {
 void no_trailing(const Reader& r, int64_t count, const char* what) {
   if (!r.done())
     r.fail(r.records[r.next].line, "more records than the header's count of " + std::to_string(count) + " " + what);
-}
-
-std::string fmt(double v) {
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  return buf;
 }
 
 std::string fmt_point(const Vec3& p) { return fmt(p.x()) + " " + fmt(p.y()) + " " + fmt(p.z()); }

@@ -42,6 +42,7 @@
 #include "vasculab/modeller/centreline_io.h"
 #include "vasculab/modeller/mesh_io.h"
 #include "vtk_image_io.h"
+#include "vtk_polydata.h"
 
 namespace fs = std::filesystem;
 
@@ -203,6 +204,10 @@ Vec3 to_lps(const double p[3], const MeshReadOptions& o) {
   return v;
 }
 
+}  // namespace
+
+namespace detail {
+
 vtkSmartPointer<vtkPolyData> read_polydata(const fs::path& path, const std::string& ext) {
   require_file(path);
   vtkSmartPointer<vtkPolyData> poly;
@@ -237,6 +242,12 @@ vtkSmartPointer<vtkPolyData> read_polydata(const fs::path& path, const std::stri
     vtkNew<vtkPolyDataReader> r;
     r->SetFileName(path.c_str());
     if (!r->IsFilePolyData()) throw InputError(path.string(), "is not a legacy VTK POLYDATA file");
+    // every array, not only the first of each kind
+    r->ReadAllScalarsOn();
+    r->ReadAllVectorsOn();
+    r->ReadAllNormalsOn();
+    r->ReadAllTensorsOn();
+    r->ReadAllFieldsOn();
     r->Update();
     failed = r->GetErrorCode() != 0;
     poly = r->GetOutput();
@@ -247,7 +258,29 @@ vtkSmartPointer<vtkPolyData> read_polydata(const fs::path& path, const std::stri
   return poly;
 }
 
-}  // namespace
+void write_polydata(vtkPolyData* poly, const fs::path& path, const std::string& what) {
+  AtomicOutput out(path);
+  int ok = 0;
+  if (lower_extension(path) == ".vtp") {
+    vtkNew<vtkXMLPolyDataWriter> w;
+    w->SetFileName(out.temp_path().c_str());
+    w->SetInputData(poly);
+    ok = w->Write();
+  } else {
+    // binary: ASCII legacy files keep only about 6 significant digits
+    vtkNew<vtkPolyDataWriter> w;
+    w->SetFileName(out.temp_path().c_str());
+    w->SetInputData(poly);
+    w->SetFileTypeToBinary();
+    ok = w->Write();
+  }
+  if (ok != 1) throw RuntimeError(path.string() + ": cannot write the " + what);
+  out.commit();
+}
+
+}  // namespace detail
+
+using detail::read_polydata;
 
 const std::vector<std::string>& surface_extensions() {
   static const std::vector<std::string> ext{".stl", ".obj", ".ply", ".vtp", ".vtk"};
@@ -334,6 +367,10 @@ void write_surface(const SurfaceMesh& mesh, const fs::path& path) {
   copy_arrays_out(mesh.point_data, mesh.vertices_mm.size(), poly->GetPointData());
   copy_arrays_out(mesh.cell_data, mesh.triangles.size(), poly->GetCellData());
 
+  if (ext == ".vtp" || ext == ".vtk") {
+    detail::write_polydata(poly, path, "mesh");
+    return;
+  }
   AtomicOutput out(path);
   const char* tmp = out.temp_path().c_str();
   int ok = 0;
@@ -350,17 +387,6 @@ void write_surface(const SurfaceMesh& mesh, const fs::path& path) {
     ok = w->Write();
   } else if (ext == ".ply") {
     vtkNew<vtkPLYWriter> w;
-    w->SetFileName(tmp);
-    w->SetInputData(poly);
-    w->SetFileTypeToBinary();
-    ok = w->Write();
-  } else if (ext == ".vtp") {
-    vtkNew<vtkXMLPolyDataWriter> w;
-    w->SetFileName(tmp);
-    w->SetInputData(poly);
-    ok = w->Write();
-  } else {
-    vtkNew<vtkPolyDataWriter> w;
     w->SetFileName(tmp);
     w->SetInputData(poly);
     w->SetFileTypeToBinary();
@@ -410,23 +436,7 @@ void write_centreline(const Centreline& c, const fs::path& path) {
   poly->GetCellData()->AddArray(parent_id);
   poly->GetCellData()->AddArray(length);
   poly->GetCellData()->AddArray(branch_name);
-  AtomicOutput out(path);
-  int ok = 0;
-  if (ext == ".vtp") {
-    vtkNew<vtkXMLPolyDataWriter> w;
-    w->SetFileName(out.temp_path().c_str());
-    w->SetInputData(poly);
-    ok = w->Write();
-  } else {
-    // binary: ASCII legacy files keep only about 6 significant digits
-    vtkNew<vtkPolyDataWriter> w;
-    w->SetFileName(out.temp_path().c_str());
-    w->SetInputData(poly);
-    w->SetFileTypeToBinary();
-    ok = w->Write();
-  }
-  if (ok != 1) throw RuntimeError(path.string() + ": cannot write the centreline");
-  out.commit();
+  detail::write_polydata(poly, path, "centreline");
 }
 
 Centreline read_centreline(const fs::path& path, const MeshReadOptions& options) {

@@ -7,17 +7,14 @@
 #include <vtkPointData.h>
 #include <vtkPoints.h>
 #include <vtkPolyData.h>
-#include <vtkPolyDataReader.h>
-#include <vtkPolyDataWriter.h>
 #include <vtkSmartPointer.h>
-#include <vtkXMLPolyDataReader.h>
-#include <vtkXMLPolyDataWriter.h>
 
 #include <system_error>
 
 #include "vasculab/common/atomic_file.h"
 #include "vasculab/common/error.h"
 #include "vasculab/modeller/mesh_io.h"
+#include "vtk_polydata.h"
 
 namespace fs = std::filesystem;
 
@@ -26,37 +23,10 @@ namespace vasculab {
 namespace {
 
 vtkSmartPointer<vtkPolyData> read_points_polydata(const fs::path& path) {
-  std::error_code ec;
-  if (!fs::exists(path, ec)) throw InputError(path.string(), "no such file");
-  if (!fs::is_regular_file(path, ec)) throw InputError(path.string(), "is not a regular file");
   const std::string ext = lower_extension(path);
-  vtkSmartPointer<vtkPolyData> poly;
-  bool failed = false;
-  if (ext == ".vtp") {
-    vtkNew<vtkXMLPolyDataReader> r;
-    if (!r->CanReadFile(path.c_str())) throw InputError(path.string(), "is not a VTK XML polydata (.vtp) file");
-    r->SetFileName(path.c_str());
-    r->Update();
-    failed = r->GetErrorCode() != 0;
-    poly = r->GetOutput();
-  } else if (ext == ".vtk") {
-    vtkNew<vtkPolyDataReader> r;
-    r->SetFileName(path.c_str());
-    if (!r->IsFilePolyData()) throw InputError(path.string(), "is not a legacy VTK POLYDATA file");
-    // every array, not only the first of each kind
-    r->ReadAllScalarsOn();
-    r->ReadAllVectorsOn();
-    r->ReadAllNormalsOn();
-    r->ReadAllTensorsOn();
-    r->ReadAllFieldsOn();
-    r->Update();
-    failed = r->GetErrorCode() != 0;
-    poly = r->GetOutput();
-  } else {
+  if (ext != ".vtp" && ext != ".vtk")
     throw InputError(path.string(), "point sets are read from .vtp or .vtk polydata, not '" + ext + "'");
-  }
-  if (failed || !poly) throw InputError(path.string(), "cannot read the polydata (truncated or corrupt file?)");
-  return poly;
+  return detail::read_polydata(path, ext);
 }
 
 bool is_radius_name(const char* name) {
@@ -103,25 +73,7 @@ void write_point_set(const PointSet& points, const fs::path& path) {
     std::copy(d.values.begin(), d.values.end(), arr->GetPointer(0));
     poly->GetPointData()->AddArray(arr);
   }
-  AtomicOutput out(path);
-  int ok = 0;
-  if (ext == ".vtp") {
-    vtkNew<vtkXMLPolyDataWriter> w;
-    w->SetFileName(out.temp_path().c_str());
-    w->SetInputData(poly);
-    w->SetDataModeToAppended();
-    w->EncodeAppendedDataOff();
-    w->SetCompressorTypeToZLib();
-    ok = w->Write();
-  } else {
-    vtkNew<vtkPolyDataWriter> w;
-    w->SetFileName(out.temp_path().c_str());
-    w->SetInputData(poly);
-    w->SetFileTypeToBinary();
-    ok = w->Write();
-  }
-  if (ok != 1) throw RuntimeError(path.string() + ": cannot write the point set");
-  out.commit();
+  detail::write_polydata(poly, path, "point set");
 }
 
 PointSet read_point_set(const fs::path& path, const MeshReadOptions& options) {

@@ -5,6 +5,8 @@
 // formulas; and the failure paths.
 #include <gtest/gtest.h>
 
+#include "expect_input_error.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -428,16 +430,7 @@ TEST(CentrelineGraph, SmallPartsDropped) {
 
 // ---- failure paths ------------------------------------------------------------------------------
 
-template <class F>
-void expect_input_error(F f, const std::string& subject, const std::string& fragment) {
-  try {
-    f();
-    ADD_FAILURE() << "no InputError for " << subject;
-  } catch (const InputError& e) {
-    EXPECT_EQ(e.subject(), subject);
-    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-  }
-}
+using vasculab::test::expect_input_error;
 
 TEST(CentrelineGraph, BadInput) {
   const std::vector<Vec3> two = {Vec3(0, 0, 0), Vec3(1, 0, 0)};

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "expect_input_error.h"
+
 #include <map>
 #include <random>
 #include <set>
@@ -52,16 +54,7 @@ ImageGeometry grid(int64_t nx, int64_t ny, int64_t nz, double s = 1.0) {
   return g;
 }
 
-template <class F>
-void expect_error(F&& f, const std::string& subject, const std::string& part) {
-  try {
-    f();
-    ADD_FAILURE() << "no InputError";
-  } catch (const InputError& e) {
-    EXPECT_EQ(e.subject(), subject) << e.what();
-    EXPECT_NE(e.detail().find(part), std::string::npos) << e.what();
-  }
-}
+using vasculab::test::expect_input_error;
 
 }  // namespace
 
@@ -186,15 +179,15 @@ TEST(Hierarchical, Errors) {
   const ImageGeometry g = grid(20, 20, 3);
   Image<uint8_t> truth;
   const Image<float> img = blobs(g, {{Vec3(10, 10, 1), 5.0}}, 5.0, truth);
-  expect_error([&] { hierarchical_segment_2d(img, 2, 1, {{Vec3(10, 10, 1), true, "m:3"}}); }, "--marks", "only interior");
-  expect_error([&] { hierarchical_segment_2d(img, 2, 1, {{Vec3(10, 10, 0), true, "m:3"}, {Vec3(1, 1, 0), false, "m:4"}}); },
+  expect_input_error([&] { hierarchical_segment_2d(img, 2, 1, {{Vec3(10, 10, 1), true, "m:3"}}); }, "--marks", "only interior");
+  expect_input_error([&] { hierarchical_segment_2d(img, 2, 1, {{Vec3(10, 10, 0), true, "m:3"}, {Vec3(1, 1, 0), false, "m:4"}}); },
                "--marks", "no marks");
-  expect_error([&] { hierarchical_segment_2d(img, 2, 1, {{Vec3(10, 10, 1), true, "m:3"}, {Vec3(10, 10, 1), false, "m:4"}}); },
+  expect_input_error([&] { hierarchical_segment_2d(img, 2, 1, {{Vec3(10, 10, 1), true, "m:3"}, {Vec3(10, 10, 1), false, "m:4"}}); },
                "m:4", "same voxel");
-  expect_error([&] { hierarchical_segment_3d(img, {{Vec3(10, 10, 1), true, "m:3"}, {Vec3(50, 1, 1), false, "m:4"}}); },
+  expect_input_error([&] { hierarchical_segment_3d(img, {{Vec3(10, 10, 1), true, "m:3"}, {Vec3(50, 1, 1), false, "m:4"}}); },
                "m:4", "outside the image");
-  expect_error([&] { hierarchical_segment_2d(img, 2, 3, {}); }, "--slice", "0..2");
-  expect_error([&] { hierarchical_segment_3d(img, {}); }, "--marks", "no marks");
+  expect_input_error([&] { hierarchical_segment_2d(img, 2, 3, {}); }, "--slice", "0..2");
+  expect_input_error([&] { hierarchical_segment_3d(img, {}); }, "--marks", "no marks");
   SeedFile s;
   s.views.resize(1);
   s.views[0].axis = 2;
@@ -203,10 +196,10 @@ TEST(Hierarchical, Errors) {
   s.views[0].points_mm = {Vec3(10, 10, 2)};
   s.views[0].interior = {1};
   s.views[0].source_lines = {4};
-  expect_error([&] { hierarchical_segment_25d(img, s, "f", {}, {{false, false, false}}); }, "f:4", "not on its view 1");
+  expect_input_error([&] { hierarchical_segment_25d(img, s, "f", {}, {{false, false, false}}); }, "f:4", "not on its view 1");
   s.views[0].points_mm = {Vec3(10, 10, 1)};
-  expect_error([&] { hierarchical_segment_25d(img, s, "f", {}, {{false, false, false}}); }, "f:3", "only interior");
-  expect_error([&] { hierarchical_segment_25d(img, SeedFile{}, "f", {}, {{false, false, false}}); }, "--marks", "no slice view");
+  expect_input_error([&] { hierarchical_segment_25d(img, s, "f", {}, {{false, false, false}}); }, "f:3", "only interior");
+  expect_input_error([&] { hierarchical_segment_25d(img, SeedFile{}, "f", {}, {{false, false, false}}); }, "--marks", "no slice view");
 }
 
 // the rule of hierarchical.h written the slow, obvious way: every round recomputes every region's

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "expect_input_error.h"
+
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -17,16 +19,7 @@ using namespace vasculab;
 
 namespace {
 
-template <class F>
-void expect_error(F&& f, const std::string& subject, const std::string& part) {
-  try {
-    f();
-    ADD_FAILURE() << "no InputError; expected " << subject << ": ..." << part;
-  } catch (const InputError& e) {
-    EXPECT_EQ(e.subject(), subject) << e.what();
-    EXPECT_NE(e.detail().find(part), std::string::npos) << e.what();
-  }
-}
+using vasculab::test::expect_input_error;
 
 ImageGeometry oblique(std::array<int64_t, 3> size, Vec3 spacing) {
   ImageGeometry g;
@@ -141,10 +134,10 @@ TEST(DrawSpheres, ObliqueAnisotropicGridMatchesABruteForceScan) {
 TEST(DrawSpheres, Errors) {
   ImageGeometry g;
   g.size = {4, 4, 4};
-  expect_error([&] { draw_spheres(g, {Vec3(0, 0, 0)}, {}); }, "points", "one radius per sphere");
-  expect_error([&] { draw_spheres(g, {Vec3(0, 0, 0)}, {0.0}); }, "points", "> 0");
-  expect_error([&] { draw_spheres(g, {Vec3(0, 0, 0)}, {-1.0}); }, "points", "> 0");
-  expect_error([&] { draw_spheres(g, {Vec3(NAN, 0, 0)}, {1.0}); }, "points", "not finite");
+  expect_input_error([&] { draw_spheres(g, {Vec3(0, 0, 0)}, {}); }, "points", "one radius per sphere");
+  expect_input_error([&] { draw_spheres(g, {Vec3(0, 0, 0)}, {0.0}); }, "points", "> 0");
+  expect_input_error([&] { draw_spheres(g, {Vec3(0, 0, 0)}, {-1.0}); }, "points", "> 0");
+  expect_input_error([&] { draw_spheres(g, {Vec3(NAN, 0, 0)}, {1.0}); }, "points", "not finite");
   // a sphere wholly outside the grid draws nothing
   EXPECT_EQ(count(draw_spheres(g, {Vec3(100, 0, 0)}, {2.0})), 0u);
 }
@@ -173,11 +166,11 @@ TEST(GridAroundSpheres, CoversEverySphereWithTheMargin) {
     EXPECT_EQ(count(draw_spheres(g, {c[n]}, {r[n]})), lattice) << n;
   }
 
-  expect_error([&] { grid_around_spheres(c, r, Vec3(0, 1, 1), 0); }, "--spacing", "> 0");
-  expect_error([&] { grid_around_spheres(c, r, Vec3(1, 1, NAN), 0); }, "--spacing", "finite");
-  expect_error([&] { grid_around_spheres(c, r, s, -1); }, "--margin", ">= 0");
-  expect_error([&] { grid_around_spheres({}, {}, s, 0); }, "points", "no sphere");
-  expect_error([&] { grid_around_spheres({Vec3(0, 0, 0)}, {1e5}, Vec3(0.1, 0.1, 0.1), 0); }, "points", "2^31");
+  expect_input_error([&] { grid_around_spheres(c, r, Vec3(0, 1, 1), 0); }, "--spacing", "> 0");
+  expect_input_error([&] { grid_around_spheres(c, r, Vec3(1, 1, NAN), 0); }, "--spacing", "finite");
+  expect_input_error([&] { grid_around_spheres(c, r, s, -1); }, "--margin", ">= 0");
+  expect_input_error([&] { grid_around_spheres({}, {}, s, 0); }, "points", "no sphere");
+  expect_input_error([&] { grid_around_spheres({Vec3(0, 0, 0)}, {1e5}, Vec3(0.1, 0.1, 0.1), 0); }, "points", "2^31");
 }
 
 TEST(DrawTubes, RoundConesMatchTheSweptSphereOnAnObliqueGrid) {
@@ -218,12 +211,12 @@ TEST(DrawTubes, IsolatedNodeIsASphereAndErrors) {
   c.add_node(g.index_to_physical(Vec3(10, 10, 10)), 3.5);
   EXPECT_EQ(count(draw_centreline_tubes(g, c)), count(draw_spheres(g, {c.nodes[0].position_mm}, {3.5})));
   c.nodes[0].radius_mm = -1;
-  expect_error([&] { draw_centreline_tubes(g, c); }, "centreline", ">= 0");
-  expect_error([&] { draw_centreline_tubes(g, Centreline{}); }, "centreline", "no node");
+  expect_input_error([&] { draw_centreline_tubes(g, c); }, "centreline", ">= 0");
+  expect_input_error([&] { draw_centreline_tubes(g, Centreline{}); }, "centreline", "no node");
   Centreline bad;
   bad.add_node(Vec3(0, 0, 0), 1.0);
   bad.edges.push_back({0, 5});
-  expect_error([&] { draw_centreline_tubes(g, bad); }, "centreline", "out of range");
+  expect_input_error([&] { draw_centreline_tubes(g, bad); }, "centreline", "out of range");
 }
 
 TEST(Reconstruct, PhantomSpheresOfTheSkeletonAreInsideTheLumenWithHighDice) {

@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "expect_input_error.h"
+
 #include <algorithm>
 #include <cmath>
 #include <random>
@@ -17,16 +19,7 @@ using namespace vasculab;
 
 namespace {
 
-template <class F>
-void expect_error(F&& f, const std::string& subject, const std::string& part) {
-  try {
-    f();
-    ADD_FAILURE() << "no InputError; expected " << subject << ": ..." << part;
-  } catch (const InputError& e) {
-    EXPECT_EQ(e.subject(), subject) << e.what();
-    EXPECT_NE(e.detail().find(part), std::string::npos) << e.what();
-  }
-}
+using vasculab::test::expect_input_error;
 
 ImageGeometry grid(std::array<int64_t, 3> size, Vec3 spacing) {
   ImageGeometry g;
@@ -178,16 +171,16 @@ TEST(DistanceMap, BoxHasTheDistanceToItsNearestFace) {
 
 TEST(DistanceMap, ErrorsNameTheMask) {
   const ImageGeometry g = grid({4, 4, 4}, Vec3(1, 1, 1));
-  expect_error([&] { distance_map_mm(Image<uint8_t>(g, 0)); }, "mask", "no inside");
-  expect_error([&] { distance_map_mm(Image<uint8_t>(g, 1)); }, "mask", "no background");
-  expect_error([&] { skeletal_points(Image<uint8_t>(g, 0)); }, "mask", "no inside");
+  expect_input_error([&] { distance_map_mm(Image<uint8_t>(g, 0)); }, "mask", "no inside");
+  expect_input_error([&] { distance_map_mm(Image<uint8_t>(g, 1)); }, "mask", "no background");
+  expect_input_error([&] { skeletal_points(Image<uint8_t>(g, 0)); }, "mask", "no inside");
   SkeletonOptions o;
   o.thinness_mm = -0.5;
   Image<uint8_t> m(g, 0);
   m.at(1, 1, 1) = 1;
-  expect_error([&] { skeletal_points(m, o); }, "--thinness", ">= 0");
+  expect_input_error([&] { skeletal_points(m, o); }, "--thinness", ">= 0");
   o.thinness_mm = NAN;
-  expect_error([&] { skeletal_points(m, o); }, "--thinness", "finite");
+  expect_input_error([&] { skeletal_points(m, o); }, "--thinness", "finite");
 }
 
 TEST(Skeleton, CylinderCutByTheBorderKeepsItsRadiusUnlessTheBorderIsBackground) {
@@ -314,15 +307,15 @@ TEST(SkeletonPointSet, RoundTripAndErrors) {
   vmtk.point_data["Radius"] = DataArray{1, {3.0, 4.0}};
   EXPECT_EQ(from_point_set(vmtk, "f").radius_mm, (std::vector<double>{3.0, 4.0}));
 
-  expect_error([] { from_point_set(PointSet{}, "f.vtp"); }, "f.vtp", "no point");
+  expect_input_error([] { from_point_set(PointSet{}, "f.vtp"); }, "f.vtp", "no point");
   PointSet none;
   none.points_mm = sp.points_mm;
-  expect_error([&] { from_point_set(none, "f.vtp"); }, "f.vtp", "no radius point array");
+  expect_input_error([&] { from_point_set(none, "f.vtp"); }, "f.vtp", "no radius point array");
   PointSet bad = ps;
   bad.point_data[kRadiusArrayName].values[1] = 0.0;
-  expect_error([&] { from_point_set(bad, "f.vtp"); }, "f.vtp", "finite and > 0");
+  expect_input_error([&] { from_point_set(bad, "f.vtp"); }, "f.vtp", "finite and > 0");
   bad.point_data[kRadiusArrayName].values[1] = NAN;
-  expect_error([&] { from_point_set(bad, "f.vtp"); }, "f.vtp", "finite and > 0");
+  expect_input_error([&] { from_point_set(bad, "f.vtp"); }, "f.vtp", "finite and > 0");
   bad.point_data[kRadiusArrayName] = DataArray{3, {1, 1, 1, 1, 1, 1}};
-  expect_error([&] { from_point_set(bad, "f.vtp"); }, "f.vtp", "one component");
+  expect_input_error([&] { from_point_set(bad, "f.vtp"); }, "f.vtp", "one component");
 }

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include "expect_input_error.h"
+
 #include <fstream>
 
 #include "test_support.h"
@@ -14,16 +16,7 @@ using namespace vasculab;
 namespace {
 
 // expects an InputError with subject `subject` whose detail contains `part`
-template <class F>
-void expect_error(F&& f, const std::string& subject, const std::string& part) {
-  try {
-    f();
-    ADD_FAILURE() << "no InputError; expected " << subject << ": ..." << part;
-  } catch (const InputError& e) {
-    EXPECT_EQ(e.subject(), subject) << e.what();
-    EXPECT_NE(e.detail().find(part), std::string::npos) << e.what();
-  }
-}
+using vasculab::test::expect_input_error;
 
 }  // namespace
 
@@ -47,16 +40,16 @@ TEST(ThesisFormats, PointsToleratesCommentsBlankLinesCommasAndCrlf) {
 }
 
 TEST(ThesisFormats, PointsErrorsNameTheLine) {
-  expect_error([] { parse_points_text("", "f"); }, "f:1", "empty");
-  expect_error([] { parse_points_text("PONTS\n1\n1 2 3\n", "f"); }, "f:1", "header 'POINTS'");
-  expect_error([] { parse_points_text("POINTS\n-1\n", "f"); }, "f:2", "whole number");
-  expect_error([] { parse_points_text("POINTS\n2 3\n", "f"); }, "f:2", "alone");
-  expect_error([] { parse_points_text("POINTS\n2\n1 2 3\n\n1 2\n", "f"); }, "f:5", "2 numbers");
-  expect_error([] { parse_points_text("POINTS\n1\n1 2 x\n", "f"); }, "f:3", "'x' is not a finite number");
-  expect_error([] { parse_points_text("POINTS\n1\n1 2 nan\n", "f"); }, "f:3", "finite");
-  expect_error([] { parse_points_text("POINTS\n3\n1 2 3\n4 5 6\n", "f"); }, "f:4", "ends early");
-  expect_error([] { parse_points_text("POINTS 1\n1 2 3\n4 5 6\n", "f"); }, "f:3", "more records");
-  expect_error([] { read_points_file("/nonexistent/p.txt"); }, "/nonexistent/p.txt", "cannot open");
+  expect_input_error([] { parse_points_text("", "f"); }, "f:1", "empty");
+  expect_input_error([] { parse_points_text("PONTS\n1\n1 2 3\n", "f"); }, "f:1", "header 'POINTS'");
+  expect_input_error([] { parse_points_text("POINTS\n-1\n", "f"); }, "f:2", "whole number");
+  expect_input_error([] { parse_points_text("POINTS\n2 3\n", "f"); }, "f:2", "alone");
+  expect_input_error([] { parse_points_text("POINTS\n2\n1 2 3\n\n1 2\n", "f"); }, "f:5", "2 numbers");
+  expect_input_error([] { parse_points_text("POINTS\n1\n1 2 x\n", "f"); }, "f:3", "'x' is not a finite number");
+  expect_input_error([] { parse_points_text("POINTS\n1\n1 2 nan\n", "f"); }, "f:3", "finite");
+  expect_input_error([] { parse_points_text("POINTS\n3\n1 2 3\n4 5 6\n", "f"); }, "f:4", "ends early");
+  expect_input_error([] { parse_points_text("POINTS 1\n1 2 3\n4 5 6\n", "f"); }, "f:3", "more records");
+  expect_input_error([] { read_points_file("/nonexistent/p.txt"); }, "/nonexistent/p.txt", "cannot open");
 }
 
 TEST(ThesisFormats, PointsWithRadiiRoundTripBitForBit) {
@@ -80,21 +73,21 @@ TEST(ThesisFormats, PointsWithRadiiRoundTripBitForBit) {
 }
 
 TEST(ThesisFormats, PointsWithRadiiErrorsNameTheLine) {
-  expect_error([] { parse_points_with_radii_text("POINTS 2\n1 2 3 4\n# c\n1 2 3\n", "f"); }, "f:4",
+  expect_input_error([] { parse_points_with_radii_text("POINTS 2\n1 2 3 4\n# c\n1 2 3\n", "f"); }, "f:4",
                "first point (line 2) has 4");
-  expect_error([] { parse_points_with_radii_text("POINTS 2\n1 2 3\n1 2 3 4\n", "f"); }, "f:3",
+  expect_input_error([] { parse_points_with_radii_text("POINTS 2\n1 2 3\n1 2 3 4\n", "f"); }, "f:3",
                "all points of a file are x y z or all are x y z radius");
-  expect_error([] { parse_points_text("POINTS 2\n1 2 3\n1 2 3 4\n", "f"); }, "f:3", "has 3");
-  expect_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 0\n", "f"); }, "f:2", "must be > 0");
-  expect_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 -2\n", "f"); }, "f:2", "must be > 0");
-  expect_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 inf\n", "f"); }, "f:2", "finite");
-  expect_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 4 5\n", "f"); }, "f:2", "x y z radius");
+  expect_input_error([] { parse_points_text("POINTS 2\n1 2 3\n1 2 3 4\n", "f"); }, "f:3", "has 3");
+  expect_input_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 0\n", "f"); }, "f:2", "must be > 0");
+  expect_input_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 -2\n", "f"); }, "f:2", "must be > 0");
+  expect_input_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 inf\n", "f"); }, "f:2", "finite");
+  expect_input_error([] { parse_points_with_radii_text("POINTS 1\n1 2 3 4 5\n", "f"); }, "f:2", "x y z radius");
   PointsWithRadii bad;
   bad.points_mm = {{0, 0, 0}, {1, 1, 1}};
   bad.radius_mm = {1};
-  expect_error([&] { format_points_with_radii(bad); }, "points", "none or one per point");
+  expect_input_error([&] { format_points_with_radii(bad); }, "points", "none or one per point");
   bad.radius_mm = {1, 0};
-  expect_error([&] { format_points_with_radii(bad); }, "point 2", "finite and > 0");
+  expect_input_error([&] { format_points_with_radii(bad); }, "point 2", "finite and > 0");
 }
 
 TEST(ThesisFormats, LinesRoundTripWithAndWithoutValues) {
@@ -115,15 +108,15 @@ TEST(ThesisFormats, LinesRoundTripWithAndWithoutValues) {
 }
 
 TEST(ThesisFormats, LinesErrors) {
-  expect_error([] { parse_lines_text("LINES\n1\n1 0 0 0\n", "f"); }, "f:3", ">= 2");
-  expect_error([] { parse_lines_text("LINES\n1\n2 0 0 0 1 1\n", "f"); }, "f:3", "3 per point");
-  expect_error([] { parse_lines_text("LINES\n2\n2 0 0 0 1 1 1\n", "f"); }, "f:3", "ends early");
-  expect_error([] { parse_lines_text("LINES\n1\n2 0 0 0 1 1 1\n2 0 0 0 1 1 1\n", "f"); }, "f:4", "more records");
-  expect_error([] { parse_lines_text("SPLINES\n0\n", "f"); }, "f:1", "'LINES'");
+  expect_input_error([] { parse_lines_text("LINES\n1\n1 0 0 0\n", "f"); }, "f:3", ">= 2");
+  expect_input_error([] { parse_lines_text("LINES\n1\n2 0 0 0 1 1\n", "f"); }, "f:3", "3 per point");
+  expect_input_error([] { parse_lines_text("LINES\n2\n2 0 0 0 1 1 1\n", "f"); }, "f:3", "ends early");
+  expect_input_error([] { parse_lines_text("LINES\n1\n2 0 0 0 1 1 1\n2 0 0 0 1 1 1\n", "f"); }, "f:4", "more records");
+  expect_input_error([] { parse_lines_text("SPLINES\n0\n", "f"); }, "f:1", "'LINES'");
   ThesisCurve bad;
   bad.points_mm = {{0, 0, 0}, {1, 1, 1}};
   bad.values = {1};
-  expect_error([&] { format_lines({bad}); }, "line 1", "one per point");
+  expect_input_error([&] { format_lines({bad}); }, "line 1", "one per point");
 }
 
 TEST(ThesisFormats, SplinesRoundTripKeepsTheClosedFlag) {
@@ -140,12 +133,12 @@ TEST(ThesisFormats, SplinesRoundTripKeepsTheClosedFlag) {
 }
 
 TEST(ThesisFormats, SplinesErrors) {
-  expect_error([] { parse_splines_text("SPLINES\n1\n2 0 0 0 1 1 1\n", "f"); }, "f:3", "closed flag");
-  expect_error([] { parse_splines_text("SPLINES\n1\n2 0 0 0 1 1 1 2\n", "f"); }, "f:3", "accepted: 1 (closed) or 0");
-  expect_error([] { parse_splines_text("SPLINES\n1\n2 0 0 0 1 1 1 1\n", "f"); }, "f:3", "at least 3 points");
+  expect_input_error([] { parse_splines_text("SPLINES\n1\n2 0 0 0 1 1 1\n", "f"); }, "f:3", "closed flag");
+  expect_input_error([] { parse_splines_text("SPLINES\n1\n2 0 0 0 1 1 1 2\n", "f"); }, "f:3", "accepted: 1 (closed) or 0");
+  expect_input_error([] { parse_splines_text("SPLINES\n1\n2 0 0 0 1 1 1 1\n", "f"); }, "f:3", "at least 3 points");
   ThesisCurve one;
   one.points_mm = {{0, 0, 0}};
-  expect_error([&] { format_splines({one}); }, "spline 1", "at least 2");
+  expect_input_error([&] { format_splines({one}); }, "spline 1", "at least 2");
 }
 
 TEST(ThesisFormats, SeedsRoundTripPerView) {
@@ -175,17 +168,17 @@ TEST(ThesisFormats, SeedsRoundTripPerView) {
 }
 
 TEST(ThesisFormats, SeedErrors) {
-  expect_error([] { parse_seed_text("SEEDS\n1\nVUE axial 1 0\n", "f"); }, "f:3", "expected 'VIEW'");
-  expect_error([] { parse_seed_text("SEEDS\n1\nVIEW oblique 1 0\n", "f"); }, "f:3", "unknown view 'oblique'");
-  expect_error([] { parse_seed_text("SEEDS\n1\nVIEW axial 1\n", "f"); }, "f:3", "SLICE COUNT");
-  expect_error([] { parse_seed_text("SEEDS\n1\nVIEW 3d 1 1\n", "f"); }, "f:3", "VIEW 3d COUNT");
-  expect_error([] { parse_seed_text("SEEDS\n1\nVIEW axial -2 0\n", "f"); }, "f:3", "slice index");
-  expect_error([] { parse_seed_text("SEEDS\n1\nVIEW axial 2 1\n1 2 3\n", "f"); }, "f:4", "x y z FLAG");
-  expect_error([] { parse_seed_text("SEEDS\n1\nVIEW axial 2 1\n1 2 3 5\n", "f"); }, "f:4", "flag is '5'");
-  expect_error([] { parse_seed_text("SEEDS\n1\nVIEW axial 2 2\n1 2 3 1\n", "f"); }, "f:4", "ends early");
+  expect_input_error([] { parse_seed_text("SEEDS\n1\nVUE axial 1 0\n", "f"); }, "f:3", "expected 'VIEW'");
+  expect_input_error([] { parse_seed_text("SEEDS\n1\nVIEW oblique 1 0\n", "f"); }, "f:3", "unknown view 'oblique'");
+  expect_input_error([] { parse_seed_text("SEEDS\n1\nVIEW axial 1\n", "f"); }, "f:3", "SLICE COUNT");
+  expect_input_error([] { parse_seed_text("SEEDS\n1\nVIEW 3d 1 1\n", "f"); }, "f:3", "VIEW 3d COUNT");
+  expect_input_error([] { parse_seed_text("SEEDS\n1\nVIEW axial -2 0\n", "f"); }, "f:3", "slice index");
+  expect_input_error([] { parse_seed_text("SEEDS\n1\nVIEW axial 2 1\n1 2 3\n", "f"); }, "f:4", "x y z FLAG");
+  expect_input_error([] { parse_seed_text("SEEDS\n1\nVIEW axial 2 1\n1 2 3 5\n", "f"); }, "f:4", "flag is '5'");
+  expect_input_error([] { parse_seed_text("SEEDS\n1\nVIEW axial 2 2\n1 2 3 1\n", "f"); }, "f:4", "ends early");
   SeedView v;
   v.points_mm = {{0, 0, 0}};
-  expect_error([&] { format_seeds(SeedFile{{v}}); }, "view 1", "one flag per point");
+  expect_input_error([&] { format_seeds(SeedFile{{v}}); }, "view 1", "one flag per point");
 }
 
 TEST(ThesisFormats, TheExamplesInFormatsMdParse) {

@@ -2,6 +2,8 @@
 // hand-written legacy file, RAS and unit conversion, and the errors.
 #include <gtest/gtest.h>
 
+#include "expect_input_error.h"
+
 #include <fstream>
 
 #include "test_support.h"
@@ -14,16 +16,7 @@ using namespace vasculab;
 
 namespace {
 
-template <class F>
-void expect_error(F&& f, const std::string& subject, const std::string& part) {
-  try {
-    f();
-    ADD_FAILURE() << "no InputError; expected " << subject << ": ..." << part;
-  } catch (const InputError& e) {
-    EXPECT_EQ(e.subject(), subject) << e.what();
-    EXPECT_NE(e.detail().find(part), std::string::npos) << e.what();
-  }
-}
+using vasculab::test::expect_input_error;
 
 PointSet sample() {
   PointSet p;
@@ -77,18 +70,18 @@ TEST(VtkPoints, ReadsAHandWrittenLegacyFileWithRasAndUnits) {
 
 TEST(VtkPoints, Errors) {
   const fs::path dir = test::scratch_dir();
-  expect_error([&] { write_point_set(sample(), dir / "p.stl"); }, (dir / "p.stl").string(), "not '.stl'");
+  expect_input_error([&] { write_point_set(sample(), dir / "p.stl"); }, (dir / "p.stl").string(), "not '.stl'");
   PointSet bad = sample();
   bad.point_data["Broken"] = DataArray{1, {1.0}};
-  expect_error([&] { write_point_set(bad, dir / "b.vtp"); }, (dir / "b.vtp").string(), "'Broken'");
+  expect_input_error([&] { write_point_set(bad, dir / "b.vtp"); }, (dir / "b.vtp").string(), "'Broken'");
   EXPECT_FALSE(fs::exists(dir / "b.vtp"));
-  expect_error([&] { read_point_set(dir / "missing.vtp"); }, (dir / "missing.vtp").string(), "no such file");
+  expect_input_error([&] { read_point_set(dir / "missing.vtp"); }, (dir / "missing.vtp").string(), "no such file");
   std::ofstream(dir / "junk.vtp") << "not xml";
-  expect_error([&] { read_point_set(dir / "junk.vtp"); }, (dir / "junk.vtp").string(), "not a VTK XML polydata");
+  expect_input_error([&] { read_point_set(dir / "junk.vtp"); }, (dir / "junk.vtp").string(), "not a VTK XML polydata");
   std::ofstream(dir / "img.vtk") << "# vtk DataFile Version 3.0\nx\nASCII\nDATASET STRUCTURED_POINTS\n";
-  expect_error([&] { read_point_set(dir / "img.vtk"); }, (dir / "img.vtk").string(), "not a legacy VTK POLYDATA");
+  expect_input_error([&] { read_point_set(dir / "img.vtk"); }, (dir / "img.vtk").string(), "not a legacy VTK POLYDATA");
   std::ofstream(dir / "p.txt") << "POINTS 0\n";
-  expect_error([&] { read_point_set(dir / "p.txt"); }, (dir / "p.txt").string(), ".vtp or .vtk");
+  expect_input_error([&] { read_point_set(dir / "p.txt"); }, (dir / "p.txt").string(), ".vtp or .vtk");
   write_point_set(PointSet{}, dir / "empty.vtp");
-  expect_error([&] { read_point_set(dir / "empty.vtp"); }, (dir / "empty.vtp").string(), "no point");
+  expect_input_error([&] { read_point_set(dir / "empty.vtp"); }, (dir / "empty.vtp").string(), "no point");
 }

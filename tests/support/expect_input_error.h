@@ -1,0 +1,23 @@
+#pragma once
+// One check for the failure path every test suite has: `f()` throws vasculab::InputError whose
+// subject is `subject` (the option, file or "FILE:LINE") and whose detail contains `part`.
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "vasculab/common/error.h"
+
+namespace vasculab::test {
+
+template <class F>
+void expect_input_error(F&& f, const std::string& subject, const std::string& part) {
+  try {
+    f();
+    ADD_FAILURE() << "no InputError; expected " << subject << ": ..." << part;
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.subject(), subject) << e.what();
+    EXPECT_NE(e.detail().find(part), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace vasculab::test

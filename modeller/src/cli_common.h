@@ -70,5 +70,6 @@ void register_compare_command(CLI::App& app);             // cli_image.cpp: comp
 void register_skeleton_commands(CLI::App& app);           // cli_skeleton.cpp: skeleton reconstruct
 void register_centreline_command(CLI::App& app);          // cli_centreline.cpp: centreline (extraction)
 void register_centreline_tools(CLI::App& centreline);     // cli_centreline_tools.cpp: info join seeds
+void register_mesh_commands(CLI::App& mesh);              // cli_mesh.cpp: contour
 
 }  // namespace vasculab::cli

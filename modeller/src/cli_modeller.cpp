@@ -287,6 +287,9 @@ void register_modeller_commands(CLI::App& app) {
   cli::register_compare_command(app);
   cli::register_skeleton_commands(app);
   cli::register_centreline_command(app);
+  CLI::App* mesh = app.add_subcommand("mesh", "Surfaces from volumes: contour (marching cubes).");
+  mesh->require_subcommand(1);
+  cli::register_mesh_commands(*mesh);
 }
 
 }  // namespace vasculab

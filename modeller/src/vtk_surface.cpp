@@ -12,11 +12,10 @@
 #include <vtkStaticCellLocator.h>
 
 #include <cmath>
-#include <map>
-#include <utility>
 
 #include "vasculab/common/error.h"
 #include "vasculab/modeller/centreline.h"
+#include "vasculab/modeller/mesh_stats.h"
 
 namespace vasculab {
 
@@ -39,20 +38,6 @@ vtkSmartPointer<vtkPolyData> to_polydata(const SurfaceMesh& mesh) {
   return poly;
 }
 
-/// true when some edge is used by exactly one triangle (the surface has holes)
-bool has_boundary(const SurfaceMesh& mesh) {
-  std::map<std::pair<int32_t, int32_t>, int> uses;
-  for (const auto& t : mesh.triangles)
-    for (int e = 0; e < 3; ++e) {
-      int32_t a = t[e], b = t[(e + 1) % 3];
-      if (a > b) std::swap(a, b);
-      ++uses[{a, b}];
-    }
-  for (const auto& [edge, n] : uses)
-    if (n == 1) return true;
-  return false;
-}
-
 }  // namespace
 
 Image<uint8_t> voxelise_surface(const SurfaceMesh& surface, const ImageGeometry& g) {
@@ -60,7 +45,7 @@ Image<uint8_t> voxelise_surface(const SurfaceMesh& surface, const ImageGeometry&
   VASCULAB_DEMAND(g.direction.isIdentity(1e-9), "voxelise_surface needs an axis-aligned grid");
   vtkSmartPointer<vtkPolyData> poly = to_polydata(surface);
   // open vessel ends (VMTK and Slicer clip inlets and outlets) are capped so the solid is closed
-  if (has_boundary(surface)) {
+  if (surface_stats(surface).boundary_edges > 0) {
     vtkNew<vtkFillHolesFilter> fill;
     fill->SetInputData(poly);
     fill->SetHoleSize(1e30);

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include "expect_input_error.h"
+
 #include <cmath>
 #include <fstream>
 #include <sstream>
@@ -61,17 +63,6 @@ void write(const fs::path& p, const std::string& text) {
   out << text;
 }
 
-// the subject of the InputError thrown by f, "" when none
-template <class F>
-std::string error_subject(F&& f, std::string* detail = nullptr) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    if (detail) *detail = e.detail();
-    return e.subject();
-  }
-  return "";
-}
 
 }  // namespace
 
@@ -82,7 +73,7 @@ TEST(CentrelineIo, FormatNames) {
   EXPECT_EQ(parse_centreline_format("json", "--format"), CentrelineFormat::Json);
   EXPECT_EQ(parse_centreline_format("skeleton", "--format"), CentrelineFormat::Skeleton);
   std::string detail;
-  EXPECT_EQ(error_subject([] { parse_centreline_format("stl", "--format"); }, &detail), "--format");
+  EXPECT_EQ(test::input_error_subject([] { parse_centreline_format("stl", "--format"); }, &detail), "--format");
   EXPECT_NE(detail.find("vtp, json, skeleton"), std::string::npos);
   EXPECT_EQ(centreline_format_of("a/b.VTP"), CentrelineFormat::Vtp);
   EXPECT_EQ(centreline_format_of("b.vtk"), CentrelineFormat::Vtp);
@@ -90,7 +81,7 @@ TEST(CentrelineIo, FormatNames) {
   EXPECT_EQ(centreline_format_of("b.skel"), CentrelineFormat::Skeleton);
   EXPECT_EQ(centreline_format_of("b.skeleton"), CentrelineFormat::Skeleton);
   EXPECT_EQ(centreline_format_of("b.txt"), CentrelineFormat::Skeleton);
-  EXPECT_EQ(error_subject([] { centreline_format_of("b.stl"); }, &detail), "b.stl");
+  EXPECT_EQ(test::input_error_subject([] { centreline_format_of("b.stl"); }, &detail), "b.stl");
   EXPECT_NE(detail.find(".skeleton"), std::string::npos);
 }
 
@@ -155,16 +146,16 @@ TEST(CentrelineIo, VmtkStyleFileIsWeldedAndParentsRecovered) {
 TEST(CentrelineIo, VtpErrors) {
   const fs::path dir = test::scratch_dir();
   std::string detail;
-  EXPECT_EQ(error_subject([&] { read_centreline_file(dir / "none.vtp"); }), (dir / "none.vtp").string());
+  EXPECT_EQ(test::input_error_subject([&] { read_centreline_file(dir / "none.vtp"); }), (dir / "none.vtp").string());
   const fs::path nr = dir / "noradius.vtk";
   write(nr, "# vtk DataFile Version 3.0\nx\nASCII\nDATASET POLYDATA\nPOINTS 2 double\n0 0 0 1 0 0\nLINES 1 3\n2 0 1\n");
-  EXPECT_EQ(error_subject([&] { read_centreline_file(nr); }, &detail), nr.string());
+  EXPECT_EQ(test::input_error_subject([&] { read_centreline_file(nr); }, &detail), nr.string());
   EXPECT_NE(detail.find("Radius"), std::string::npos);
   const fs::path nl = dir / "nolines.vtk";
   write(nl,
         "# vtk DataFile Version 3.0\nx\nASCII\nDATASET POLYDATA\nPOINTS 2 double\n0 0 0 1 0 0\n"
         "POINT_DATA 2\nSCALARS Radius double 1\nLOOKUP_TABLE default\n1 1\n");
-  EXPECT_EQ(error_subject([&] { read_centreline_file(nl); }, &detail), nl.string());
+  EXPECT_EQ(test::input_error_subject([&] { read_centreline_file(nl); }, &detail), nl.string());
   EXPECT_NE(detail.find("polyline"), std::string::npos);
 }
 
@@ -194,31 +185,31 @@ TEST(CentrelineIo, JsonRoundTripIsExact) {
 
 TEST(CentrelineIo, JsonErrorsNameTheField) {
   std::string d;
-  EXPECT_EQ(error_subject([&] { parse_centreline_json("{", "c.json"); }, &d), "c.json");
+  EXPECT_EQ(test::input_error_subject([&] { parse_centreline_json("{", "c.json"); }, &d), "c.json");
   EXPECT_NE(d.find("not valid JSON"), std::string::npos);
-  EXPECT_EQ(error_subject([&] { parse_centreline_json("[]", "c.json"); }), "c.json");
-  error_subject([&] { parse_centreline_json("{\"branches\":[]}", "c.json"); }, &d);
+  EXPECT_EQ(test::input_error_subject([&] { parse_centreline_json("[]", "c.json"); }), "c.json");
+  test::input_error_subject([&] { parse_centreline_json("{\"branches\":[]}", "c.json"); }, &d);
   EXPECT_NE(d.find("'nodes' is missing"), std::string::npos) << d;
   const std::string nodes = "\"nodes\":[{\"id\":0,\"position_mm\":[0,0,0],\"radius_mm\":1},"
                             "{\"id\":1,\"position_mm\":[1,0,0],\"radius_mm\":1}]";
-  error_subject([&] { parse_centreline_json("{" + nodes + "}", "c.json"); }, &d);
+  test::input_error_subject([&] { parse_centreline_json("{" + nodes + "}", "c.json"); }, &d);
   EXPECT_NE(d.find("'branches' is missing"), std::string::npos) << d;
-  error_subject([&] { parse_centreline_json("{" + nodes + ",\"branches\":[{\"nodes\":[0,2]}]}", "c.json"); }, &d);
+  test::input_error_subject([&] { parse_centreline_json("{" + nodes + ",\"branches\":[{\"nodes\":[0,2]}]}", "c.json"); }, &d);
   EXPECT_NE(d.find("branches[0].nodes[1]"), std::string::npos) << d;
   EXPECT_NE(d.find("0 to 1"), std::string::npos) << d;
-  error_subject([&] { parse_centreline_json("{" + nodes + ",\"branches\":[{\"nodes\":[0]}]}", "c.json"); }, &d);
+  test::input_error_subject([&] { parse_centreline_json("{" + nodes + ",\"branches\":[{\"nodes\":[0]}]}", "c.json"); }, &d);
   EXPECT_NE(d.find("at least 2"), std::string::npos) << d;
-  error_subject([&] { parse_centreline_json("{" + nodes + ",\"branches\":[{\"nodes\":[0,1],\"parent\":3}]}", "c.json"); },
+  test::input_error_subject([&] { parse_centreline_json("{" + nodes + ",\"branches\":[{\"nodes\":[0,1],\"parent\":3}]}", "c.json"); },
                 &d);
   EXPECT_NE(d.find("branches[0].parent"), std::string::npos) << d;
-  error_subject([&] { parse_centreline_json("{\"nodes\":[{\"position_mm\":[0,0],\"radius_mm\":1}],\"branches\":[]}", "c.json"); },
+  test::input_error_subject([&] { parse_centreline_json("{\"nodes\":[{\"position_mm\":[0,0],\"radius_mm\":1}],\"branches\":[]}", "c.json"); },
                 &d);
   EXPECT_NE(d.find("nodes[0].position_mm"), std::string::npos) << d;
-  error_subject([&] { parse_centreline_json("{\"nodes\":[{\"position_mm\":[0,0,0]}],\"branches\":[]}", "c.json"); }, &d);
+  test::input_error_subject([&] { parse_centreline_json("{\"nodes\":[{\"position_mm\":[0,0,0]}],\"branches\":[]}", "c.json"); }, &d);
   EXPECT_NE(d.find("nodes[0].radius_mm"), std::string::npos) << d;
-  error_subject([&] { parse_centreline_json("{\"units\":\"cm\",\"nodes\":[],\"branches\":[]}", "c.json"); }, &d);
+  test::input_error_subject([&] { parse_centreline_json("{\"units\":\"cm\",\"nodes\":[],\"branches\":[]}", "c.json"); }, &d);
   EXPECT_NE(d.find("'units'"), std::string::npos) << d;
-  error_subject([&] { parse_centreline_json("{" + nodes + ",\"branches\":[],\"edges\":[[0]]}", "c.json"); }, &d);
+  test::input_error_subject([&] { parse_centreline_json("{" + nodes + ",\"branches\":[],\"edges\":[[0]]}", "c.json"); }, &d);
   EXPECT_NE(d.find("edges[0]"), std::string::npos) << d;
   // edges may be left out: those of the branches
   const Centreline c = parse_centreline_json("{" + nodes + ",\"branches\":[{\"nodes\":[1,0]}]}", "c.json");
@@ -313,10 +304,10 @@ TEST(CentrelineIo, SkeletonErrorsGiveTheLine) {
   };
   for (const auto& k : cases) {
     std::string detail;
-    EXPECT_EQ(error_subject([&] { parse_skeleton(k.text, "s"); }, &detail), k.subject) << k.text;
+    EXPECT_EQ(test::input_error_subject([&] { parse_skeleton(k.text, "s"); }, &detail), k.subject) << k.text;
     EXPECT_NE(detail.find(k.detail), std::string::npos) << k.text << "\n -> " << detail;
   }
   // a missing file names the file
   const fs::path none = test::scratch_dir() / "none.skel";
-  EXPECT_EQ(error_subject([&] { read_centreline_file(none); }), none.string());
+  EXPECT_EQ(test::input_error_subject([&] { read_centreline_file(none); }), none.string());
 }

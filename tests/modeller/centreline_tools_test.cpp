@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include "expect_input_error.h"
+
 #include <cmath>
 #include <nlohmann/json.hpp>
 
@@ -40,16 +42,6 @@ CentrelineGraph y_graph(int arm_points = 11) {
   return g;
 }
 
-template <class F>
-std::string error_subject(F&& f, std::string* detail = nullptr) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    if (detail) *detail = e.detail();
-    return e.subject();
-  }
-  return "";
-}
 
 }  // namespace
 
@@ -109,9 +101,9 @@ TEST(CentrelineTools, OneBranchProfile) {
   EXPECT_DOUBLE_EQ(j["points"][4]["position_mm"][2].get<double>(), 10.0);
   EXPECT_DOUBLE_EQ(j["length_mm"].get<double>(), 10.0);
   std::string d;
-  EXPECT_EQ(error_subject([&] { format_branch_text(c, 1); }, &d), "--branch");
+  EXPECT_EQ(test::input_error_subject([&] { format_branch_text(c, 1); }, &d), "--branch");
   EXPECT_NE(d.find("(0..0)"), std::string::npos) << d;
-  EXPECT_EQ(error_subject([&] { format_branch_json(c, -1); }), "--branch");
+  EXPECT_EQ(test::input_error_subject([&] { format_branch_json(c, -1); }), "--branch");
 }
 
 TEST(CentrelineTools, StraightLineSplitInTwoJoinsBackIntoOneBranch) {
@@ -262,10 +254,10 @@ TEST(CentrelineTools, RingCutInTwoKeepsItsLoop) {
 TEST(CentrelineTools, JoinErrors) {
   const Centreline a = chain(0, 10, 1, 2);
   std::string d;
-  EXPECT_EQ(error_subject([&] { join_centrelines({a}); }, &d), "inputs");
+  EXPECT_EQ(test::input_error_subject([&] { join_centrelines({a}); }, &d), "inputs");
   EXPECT_NE(d.find("at least two"), std::string::npos);
-  EXPECT_EQ(error_subject([&] { join_centrelines({a, a}, -1.0); }), "--tolerance");
-  EXPECT_EQ(error_subject([&] { join_centrelines({a, a}, NAN); }), "--tolerance");
+  EXPECT_EQ(test::input_error_subject([&] { join_centrelines({a, a}, -1.0); }), "--tolerance");
+  EXPECT_EQ(test::input_error_subject([&] { join_centrelines({a, a}, NAN); }), "--tolerance");
 }
 
 TEST(CentrelineTools, SeedPointsAlongBranches) {
@@ -294,11 +286,11 @@ TEST(CentrelineTools, SeedPointsAlongBranches) {
   ASSERT_EQ(s.size(), 1u);
   EXPECT_EQ(s[0], Vec3(0, 0, -20));
   std::string d;
-  EXPECT_EQ(error_subject([&] { centreline_seed_points(c, 0.0); }), "--spacing");
-  EXPECT_EQ(error_subject([&] { centreline_seed_points(c, 1.0, 3); }, &d), "--branch");
+  EXPECT_EQ(test::input_error_subject([&] { centreline_seed_points(c, 0.0); }), "--spacing");
+  EXPECT_EQ(test::input_error_subject([&] { centreline_seed_points(c, 1.0, 3); }, &d), "--branch");
   EXPECT_NE(d.find("1 branches (0..0)"), std::string::npos) << d;
-  EXPECT_EQ(error_subject([&] { centreline_seed_points(c, 1.0, -2); }), "--branch");
-  EXPECT_EQ(error_subject([&] { centreline_seed_points(c, 1.0, -1, INFINITY); }), "--inset");
+  EXPECT_EQ(test::input_error_subject([&] { centreline_seed_points(c, 1.0, -2); }), "--branch");
+  EXPECT_EQ(test::input_error_subject([&] { centreline_seed_points(c, 1.0, -1, INFINITY); }), "--inset");
 }
 
 TEST(CentrelineTools, ExteriorMarksBesideTheVessel) {
@@ -323,8 +315,8 @@ TEST(CentrelineTools, ExteriorMarksBesideTheVessel) {
   EXPECT_EQ(m.size(), 2u * 3u * 5u);
   for (const Vec3& p : m)
     for (const auto& n : two.nodes) EXPECT_GT((p - n.position_mm).norm(), n.radius_mm + 1.0 - 1e-9);
-  EXPECT_EQ(error_subject([&] { centreline_exterior_points(c, 5.0, 0, 0.0, NAN); }), "--exterior-margin");
-  EXPECT_EQ(error_subject([&] { centreline_exterior_points(c, -1.0); }), "--spacing");
+  EXPECT_EQ(test::input_error_subject([&] { centreline_exterior_points(c, 5.0, 0, 0.0, NAN); }), "--exterior-margin");
+  EXPECT_EQ(test::input_error_subject([&] { centreline_exterior_points(c, -1.0); }), "--spacing");
 }
 
 TEST(CentrelineTools, ResampleBranch) {
@@ -346,5 +338,5 @@ TEST(CentrelineTools, ResampleBranch) {
   resample_branch(c, {0, 1}, 5.0, p, r);
   ASSERT_EQ(p.size(), 3u);
   EXPECT_EQ(p[2], Vec3(10, 0, 0));
-  EXPECT_EQ(error_subject([&] { resample_branch(c, {0, 1}, 0.0, p, r); }), "--spacing");
+  EXPECT_EQ(test::input_error_subject([&] { resample_branch(c, {0, 1}, 0.0, p, r); }), "--spacing");
 }

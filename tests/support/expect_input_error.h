@@ -1,5 +1,5 @@
 #pragma once
-// One check for the failure path every test suite has: `f()` throws vasculab::InputError whose
+// The checks for the failure path every test suite has. expect_input_error: `f()` throws vasculab::InputError whose
 // subject is `subject` (the option, file or "FILE:LINE") and whose detail contains `part`.
 #include <gtest/gtest.h>
 
@@ -18,6 +18,18 @@ void expect_input_error(F&& f, const std::string& subject, const std::string& pa
     EXPECT_EQ(e.subject(), subject) << e.what();
     EXPECT_NE(e.detail().find(part), std::string::npos) << e.what();
   }
+}
+
+/// The subject of the InputError `f()` throws ("" when none), and its detail in `*detail`.
+template <class F>
+std::string input_error_subject(F&& f, std::string* detail = nullptr) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    if (detail) *detail = e.detail();
+    return e.subject();
+  }
+  return "";
 }
 
 }  // namespace vasculab::test

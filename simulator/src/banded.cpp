@@ -9,19 +9,28 @@
 
 namespace vasculab {
 
-BandedLdlt::BandedLdlt(int n, int bandwidth) : n_(n), bw_(bandwidth) {
+BandedLdlt::BandedLdlt(int n, int bandwidth) : n_(n), bw_(bandwidth), cap_(n), bw_cap_(bandwidth), stride_(0) {
   if (n < 1 || bandwidth < 0)
     throw InputError("banded matrix", "size " + std::to_string(n) + " and bandwidth " + std::to_string(bandwidth) +
                                           ": accepted size >= 1, bandwidth >= 0");
-  bw_ = std::min(bw_, n_ - 1);
-  band_.assign(static_cast<size_t>(n_) * (bw_ + 1), 0.0);
+  bw_cap_ = std::min(bw_cap_, n_ - 1);
+  bw_ = bw_cap_;
+  stride_ = bw_cap_ + 1;
+  band_.assign(static_cast<size_t>(n_) * stride_, 0.0);
   work_.assign(static_cast<size_t>(bw_) + 1, 0.0);
   inv_d_.assign(static_cast<size_t>(n_), 0.0);
 }
 
 void BandedLdlt::set_zero() {
-  std::fill(band_.begin(), band_.end(), 0.0);
+  std::fill(band_.begin(), band_.begin() + static_cast<ptrdiff_t>(n_) * stride_, 0.0);
   factored_ = false;
+}
+
+void BandedLdlt::resize(int n) {
+  VASCULAB_DEMAND(n >= 1 && n <= cap_, "banded matrix resized beyond its capacity");
+  n_ = n;
+  bw_ = std::min(bw_cap_, n_ - 1);
+  set_zero();
 }
 
 void BandedLdlt::add(int i, int j, double v) {

@@ -282,7 +282,7 @@ void check_edge(const Vector3d& e, const Vector3d& frame_tangent, size_t j) {
                                 "turn between frame updates");
 }
 
-int check_all(const RodRest& r, const Eigen::VectorXd& q, const RodFrames& f) {
+int check_all(const RodRest& r, const ConstQ& q, const RodFrames& f) {
   if (q.size() < 7 || (q.size() + 1) % 4 != 0)
     throw InputError("rod", "state of " + std::to_string(q.size()) + " values: accepted 4n - 1 with n >= 2 nodes");
   const size_t n = static_cast<size_t>((q.size() + 1) / 4);
@@ -298,7 +298,7 @@ int check_all(const RodRest& r, const Eigen::VectorXd& q, const RodFrames& f) {
 }
 
 // stretching of edge j: energy, gradient along e, Hessian in e
-double stretch(const RodRest& r, const Eigen::VectorXd& q, int j, Vector3d* g, Eigen::Matrix3d* h) {
+double stretch(const RodRest& r, const ConstQ& q, int j, Vector3d* g, Eigen::Matrix3d* h) {
   const Vector3d e = q.segment<3>(4 * j + 4) - q.segment<3>(4 * j);
   const double l = e.norm(), lb = r.edge_length_mm[j], ea = r.ea_N[j];
   const double strain = l / lb - 1.0;
@@ -309,6 +309,32 @@ double stretch(const RodRest& r, const Eigen::VectorXd& q, int j, Vector3d* g, E
     *h = (ea / lb) * tt + (ea * strain / l) * (Eigen::Matrix3d::Identity() - tt);
   }
   return 0.5 * ea * strain * strain * lb;
+}
+
+}  // namespace
+
+namespace {
+
+// one pass, in place (no allocation): keep the previous edge's old frame
+template <class Pos>
+void update_frames_unchecked(const Pos& x, size_t n, RodFrames& f) {
+  Vector3d prev_t, prev_d1;
+  for (size_t j = 0; j + 1 < n; ++j) {
+    const Vector3d old_t = f.tangent[j], old_d1 = f.d1[j];
+    const Vector3d t = (x(j + 1) - x(j)).normalized();
+    Vector3d d1 = transport_d(old_d1, old_t, t);
+    d1 = (d1 - d1.dot(t) * t).normalized();  // remove rounding drift: unit and perpendicular
+    if (j > 0) {
+      double c0, s0, c1, s1;
+      angle_of(transport_d(prev_d1, prev_t, old_t), old_d1, old_t, c0, s0);
+      angle_of(transport_d(f.d1[j - 1], f.tangent[j - 1], t), d1, t, c1, s1);
+      f.twist[j - 1] += std::atan2(s1 * c0 - c1 * s0, c1 * c0 + s1 * s0);
+    }
+    prev_t = old_t;
+    prev_d1 = old_d1;
+    f.tangent[j] = t;
+    f.d1[j] = d1;
+  }
 }
 
 }  // namespace
@@ -339,24 +365,16 @@ void rod_update_frames(const std::vector<Vector3d>& x, RodFrames& f) {
   const size_t n = x.size();
   check_frames(f, n);
   for (size_t j = 0; j + 1 < n; ++j) check_edge(x[j + 1] - x[j], f.tangent[j], j);
-  // one pass, in place (no allocation): keep the previous edge's old frame
-  Vector3d prev_t, prev_d1;
-  for (size_t j = 0; j + 1 < n; ++j) {
-    const Vector3d old_t = f.tangent[j], old_d1 = f.d1[j];
-    const Vector3d t = (x[j + 1] - x[j]).normalized();
-    Vector3d d1 = transport_d(old_d1, old_t, t);
-    d1 = (d1 - d1.dot(t) * t).normalized();  // remove rounding drift: unit and perpendicular
-    if (j > 0) {
-      double c0, s0, c1, s1;
-      angle_of(transport_d(prev_d1, prev_t, old_t), old_d1, old_t, c0, s0);
-      angle_of(transport_d(f.d1[j - 1], f.tangent[j - 1], t), d1, t, c1, s1);
-      f.twist[j - 1] += std::atan2(s1 * c0 - c1 * s0, c1 * c0 + s1 * s0);
-    }
-    prev_t = old_t;
-    prev_d1 = old_d1;
-    f.tangent[j] = t;
-    f.d1[j] = d1;
-  }
+  update_frames_unchecked([&](size_t j) { return x[j]; }, n, f);
+}
+
+void rod_update_frames(const ConstQ& q, RodFrames& f) {
+  if (q.size() < 7 || (q.size() + 1) % 4 != 0)
+    throw InputError("rod", "state of " + std::to_string(q.size()) + " values: accepted 4n - 1 with n >= 2 nodes");
+  const size_t n = static_cast<size_t>((q.size() + 1) / 4);
+  check_frames(f, n);
+  for (size_t j = 0; j + 1 < n; ++j) check_edge(q.segment<3>(4 * j + 4) - q.segment<3>(4 * j), f.tangent[j], j);
+  update_frames_unchecked([&](size_t j) { return Vector3d(q.segment<3>(4 * j)); }, n, f);
 }
 
 RodRest rod_rest_from_state(const std::vector<Vector3d>& x, const std::vector<double>& th, const RodFrames& f,
@@ -384,7 +402,7 @@ RodRest rod_rest_from_state(const std::vector<Vector3d>& x, const std::vector<do
   return r;
 }
 
-double rod_energy(const RodRest& rest, const Eigen::VectorXd& q, const RodFrames& frames) {
+double rod_energy(const RodRest& rest, const ConstQ& q, const RodFrames& frames) {
   const int n = check_all(rest, q, frames);
   double e = 0.0;
   for (int j = 0; j + 1 < n; ++j) e += stretch(rest, q, j, nullptr, nullptr);
@@ -394,10 +412,17 @@ double rod_energy(const RodRest& rest, const Eigen::VectorXd& q, const RodFrames
   return e;
 }
 
-double rod_energy_gradient(const RodRest& rest, const Eigen::VectorXd& q, const RodFrames& frames,
+double rod_energy_gradient(const RodRest& rest, const ConstQ& q, const RodFrames& frames,
                            Eigen::VectorXd& grad) {
+  grad.resize(q.size());
+  return rod_energy_gradient_into(rest, q, frames, grad);
+}
+
+double rod_energy_gradient_into(const RodRest& rest, const ConstQ& q, const RodFrames& frames, MutQ grad) {
   const int n = check_all(rest, q, frames);
-  grad.setZero(q.size());
+  if (grad.size() != q.size())
+    throw InputError("rod", "gradient of " + std::to_string(grad.size()) + " values: accepted " + std::to_string(q.size()));
+  grad.setZero();
   double e = 0.0;
   for (int j = 0; j + 1 < n; ++j) {
     Vector3d g;
@@ -419,7 +444,7 @@ double rod_energy_gradient(const RodRest& rest, const Eigen::VectorXd& q, const 
   return e;
 }
 
-void rod_add_hessian(const RodRest& rest, const Eigen::VectorXd& q, const RodFrames& frames, BandedLdlt& h) {
+void rod_add_hessian(const RodRest& rest, const ConstQ& q, const RodFrames& frames, BandedLdlt& h) {
   const int n = check_all(rest, q, frames);
   const int size = 4 * n - 1;
   if (h.size() != size || h.bandwidth() < std::min(kRodHessianBandwidth, size - 1))

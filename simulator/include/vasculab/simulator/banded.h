@@ -16,6 +16,13 @@ class BandedLdlt {
 
   int size() const { return n_; }
   int bandwidth() const { return bw_; }
+  /// The largest size resize() accepts: the n given to the constructor.
+  int capacity() const { return cap_; }
+
+  /// Makes the matrix n x n (1 <= n <= capacity(), checked: a broken invariant aborts), all zero,
+  /// keeping the storage: a rod whose node count changes as it is inserted reuses one matrix.
+  /// The bandwidth becomes min(constructor's bandwidth, n - 1). Allocates nothing.
+  void resize(int n);
 
   /// Sets every entry to zero (and forgets the factorisation).
   void set_zero();
@@ -35,9 +42,9 @@ class BandedLdlt {
   void solve(double* b) const;
 
  private:
-  double& at(int i, int d) { return band_[static_cast<size_t>(i) * (bw_ + 1) + d]; }  // (i, i - d)
-  double at(int i, int d) const { return band_[static_cast<size_t>(i) * (bw_ + 1) + d]; }
-  int n_, bw_;
+  double& at(int i, int d) { return band_[static_cast<size_t>(i) * stride_ + d]; }  // (i, i - d)
+  double at(int i, int d) const { return band_[static_cast<size_t>(i) * stride_ + d]; }
+  int n_, bw_, cap_, bw_cap_, stride_;
   std::vector<double> band_;  // row i: entries (i, i), (i, i-1), ..., (i, i-bw)
   std::vector<double> work_;   // one row of L D while factorising
   std::vector<double> inv_d_;  // 1 / D

@@ -29,6 +29,11 @@
 
 namespace vasculab {
 
+/// A rod state q (4n - 1 values) or a vector of the same layout: any contiguous Eigen vector or
+/// segment of one (e.g. the active head of a preallocated buffer), so no copy is made.
+using ConstQ = Eigen::Ref<const Eigen::VectorXd>;
+using MutQ = Eigen::Ref<Eigen::VectorXd>;
+
 /// Rest state and section properties of a rod of n nodes.
 struct RodRest {
   std::vector<double> edge_length_mm;           ///< rest length of each edge (n - 1 values, > 0), mm
@@ -62,6 +67,8 @@ RodFrames rod_space_parallel_frames(const std::vector<Eigen::Vector3d>& position
 /// Throws InputError("rod") on sizes that do not match, a zero-length edge or an edge that
 /// points against its frame's tangent.
 void rod_update_frames(const std::vector<Eigen::Vector3d>& positions, RodFrames& frames);
+/// The same for the positions held in a rod state q (4n - 1 values).
+void rod_update_frames(const ConstQ& q, RodFrames& frames);
 
 /// The rest state that makes (positions, thetas, frames) stress-free: rest lengths and material
 /// curvatures and twists measured from them, with uniform stiffnesses ei, gj (N mm^2) and ea (N).
@@ -76,19 +83,22 @@ RodRest rod_rest_from_state(const std::vector<Eigen::Vector3d>& positions, const
 /// both edges, (kb.m2, -kb.m1), averaged. Throws InputError("rod") when sizes do not match
 /// (n >= 2), an edge has zero length or points against its frame's tangent (transport undefined),
 /// or a rest length is not > 0. Allocates nothing.
-double rod_energy(const RodRest& rest, const Eigen::VectorXd& q, const RodFrames& frames);
+double rod_energy(const RodRest& rest, const ConstQ& q, const RodFrames& frames);
 
 /// The same energy, and its gradient (N, N mm per rad) written into `grad` (resized to 4n - 1;
 /// no allocation when it already has that size). Throws as rod_energy.
-double rod_energy_gradient(const RodRest& rest, const Eigen::VectorXd& q, const RodFrames& frames,
+double rod_energy_gradient(const RodRest& rest, const ConstQ& q, const RodFrames& frames,
                            Eigen::VectorXd& grad);
+/// The same into `grad`, which must already hold 4n - 1 values (InputError("rod") otherwise);
+/// never allocates.
+double rod_energy_gradient_into(const RodRest& rest, const ConstQ& q, const RodFrames& frames, MutQ grad);
 
 /// Adds the energy's exact Hessian (all terms, positive or not) into `hessian`, which must be of
 /// size 4n - 1 and bandwidth >= min(kRodHessianBandwidth, 4n - 2) (InputError("rod") otherwise;
 /// throws as rod_energy). Allocates nothing. Cost: about 10 us per node (forward-mode automatic
 /// differentiation), far above the real-time budget of PHYSICS.md: a hand-written Hessian is to
 /// replace it, checked against this one.
-void rod_add_hessian(const RodRest& rest, const Eigen::VectorXd& q, const RodFrames& frames, BandedLdlt& hessian);
+void rod_add_hessian(const RodRest& rest, const ConstQ& q, const RodFrames& frames, BandedLdlt& hessian);
 
 /// Convenience: pack positions (n, mm) and thetas (n - 1, rad) into q, and back.
 Eigen::VectorXd rod_pack(const std::vector<Eigen::Vector3d>& positions, const std::vector<double>& thetas);

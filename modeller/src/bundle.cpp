@@ -192,28 +192,44 @@ bool has_png_signature(const fs::path& path) {
 
 // trilinear sdf at an LPS point; outside the box of voxel centres, the value at its nearest point
 // plus the distance (mm) to it. `to_index` is the inverse of D diag(spacing). No allocation.
-double sample_sdf(const Image<float>& sdf, const Mat3& to_index, const Vec3& p_lps_mm) {
+double sample_sdf(const Image<float>& sdf, const Mat3& to_index, const Vec3& p_lps_mm, Vec3* gradient = nullptr) {
   const ImageGeometry& g = sdf.geometry;
   const Vec3 idx = to_index * (p_lps_mm - g.origin_mm);
   int64_t i0[3], i1[3];
   double f[3];
-  double outside2 = 0.0;
+  Vec3 off_mm = Vec3::Zero();
   for (int a = 0; a < 3; ++a) {
     const double c = std::clamp(idx[a], 0.0, double(g.size[a] - 1));
-    const double off = (idx[a] - c) * g.spacing_mm[a];
-    outside2 += off * off;
+    off_mm[a] = (idx[a] - c) * g.spacing_mm[a];
     i0[a] = std::min<int64_t>(static_cast<int64_t>(std::floor(c)), std::max<int64_t>(g.size[a] - 2, 0));
     i1[a] = std::min<int64_t>(i0[a] + 1, g.size[a] - 1);
     f[a] = c - double(i0[a]);
   }
   double v = 0.0;
+  Vec3 dv_didx = Vec3::Zero();
   for (int corner = 0; corner < 8; ++corner) {
-    const int bi = corner & 1, bj = (corner >> 1) & 1, bk = (corner >> 2) & 1;
-    const double w = (bi ? f[0] : 1.0 - f[0]) * (bj ? f[1] : 1.0 - f[1]) * (bk ? f[2] : 1.0 - f[2]);
-    if (w == 0.0) continue;
-    v += w * double(sdf.at(bi ? i1[0] : i0[0], bj ? i1[1] : i0[1], bk ? i1[2] : i0[2]));
+    const int b[3] = {corner & 1, (corner >> 1) & 1, (corner >> 2) & 1};
+    double w[3], dw[3];
+    for (int a = 0; a < 3; ++a) {
+      w[a] = b[a] ? f[a] : 1.0 - f[a];
+      dw[a] = (i1[a] == i0[a]) ? 0.0 : (b[a] ? 1.0 : -1.0);
+    }
+    const double c = double(sdf.at(b[0] ? i1[0] : i0[0], b[1] ? i1[1] : i0[1], b[2] ? i1[2] : i0[2]));
+    v += w[0] * w[1] * w[2] * c;
+    if (gradient) {
+      dv_didx[0] += dw[0] * w[1] * w[2] * c;
+      dv_didx[1] += w[0] * dw[1] * w[2] * c;
+      dv_didx[2] += w[0] * w[1] * dw[2] * c;
+    }
   }
-  return v + std::sqrt(outside2);
+  const double outside = off_mm.norm();
+  if (gradient) {
+    // along an axis where the point is beyond the box, the value grows with the distance to it
+    for (int a = 0; a < 3; ++a)
+      if (off_mm[a] != 0.0) dv_didx[a] = off_mm[a] / outside * g.spacing_mm[a];
+    *gradient = to_index.transpose() * dv_didx;
+  }
+  return v + outside;
 }
 
 }  // namespace
@@ -578,6 +594,32 @@ const fs::path& VesselModel::path() const { return data_->path; }
 double VesselModel::sdf_mm(const Vec3& p_lps_mm) const {
   if (data_->sdf.voxels.empty()) return kInf;
   return sample_sdf(data_->sdf, data_->physical_to_index, p_lps_mm);
+}
+
+double VesselModel::sdf_mm(const Vec3& p_lps_mm, Vec3& gradient) const {
+  if (data_->sdf.voxels.empty()) {
+    gradient.setZero();
+    return kInf;
+  }
+  return sample_sdf(data_->sdf, data_->physical_to_index, p_lps_mm, &gradient);
+}
+
+bool VesselModel::has_lumen() const { return !data_->sdf.voxels.empty(); }
+
+VesselModel vessel_model_from_sdf(Image<float> sdf_mm) {
+  const size_t n = sdf_mm.geometry.voxel_count();
+  if (n == 0 || sdf_mm.voxels.size() != n)
+    throw InputError("signed distance", "has " + std::to_string(sdf_mm.voxels.size()) + " voxels for a grid of " +
+                                            std::to_string(n) + ": accepted a non-empty image");
+  auto data = std::make_shared<VesselModel::Data>();
+  data->lumen.geometry = sdf_mm.geometry;
+  data->lumen.voxels.resize(n);
+  for (size_t i = 0; i < n; ++i) data->lumen.voxels[i] = sdf_mm.voxels[i] < 0.0f ? 1 : 0;
+  data->physical_to_index = sdf_mm.geometry.index_to_physical_matrix().inverse();
+  data->sdf = std::move(sdf_mm);
+  VesselModel model;
+  model.data_ = std::move(data);
+  return model;
 }
 
 VesselModel load_bundle(const fs::path& dir) {

@@ -10,10 +10,15 @@
 #include <string>
 #include <unsupported/Eigen/AutoDiff>
 
+#include "rod_detail.h"
 #include "vasculab/common/error.h"
 
 namespace vasculab {
 namespace {
+
+using rod_detail::check_all;
+using rod_detail::stretch;
+using rod_detail::transport_d;
 
 using Eigen::Vector3d;
 constexpr int kStencil = 11;  // unknowns of one bend/twist term: x_{i-1}, th_{i-1}, x_i, th_i, x_{i+1}
@@ -234,17 +239,8 @@ S stencil_energy(const S* q, const Stencil& c, const Eigen::Vector2d& kbar, doub
 }
 
 double angle_of(const Vector3d& u, const Vector3d& d1b, const Vector3d& tb, double& c, double& s) {
-  c = u.dot(d1b);
-  s = u.cross(d1b).dot(tb);
-  const double r = std::hypot(c, s);
-  if (!(r > 0.0)) throw InputError("rod", "reference directors are not perpendicular to their tangents");
-  c /= r;
-  s /= r;
+  rod_detail::unit_angle(u, d1b, tb, c, s);
   return std::atan2(s, c);
-}
-
-Vector3d transport_d(const Vector3d& v, const Vector3d& t0, const Vector3d& t) {
-  return v - (t0 + t) * (v.dot(t) / (1.0 + t0.dot(t)));
 }
 
 Stencil make_stencil(const RodRest& rest, const RodFrames& f, int i) {
@@ -282,6 +278,10 @@ void check_edge(const Vector3d& e, const Vector3d& frame_tangent, size_t j) {
                                 "turn between frame updates");
 }
 
+}  // namespace
+
+namespace rod_detail {
+
 int check_all(const RodRest& r, const ConstQ& q, const RodFrames& f) {
   if (q.size() < 7 || (q.size() + 1) % 4 != 0)
     throw InputError("rod", "state of " + std::to_string(q.size()) + " values: accepted 4n - 1 with n >= 2 nodes");
@@ -297,7 +297,6 @@ int check_all(const RodRest& r, const ConstQ& q, const RodFrames& f) {
   return static_cast<int>(n);
 }
 
-// stretching of edge j: energy, gradient along e, Hessian in e
 double stretch(const RodRest& r, const ConstQ& q, int j, Vector3d* g, Eigen::Matrix3d* h) {
   const Vector3d e = q.segment<3>(4 * j + 4) - q.segment<3>(4 * j);
   const double l = e.norm(), lb = r.edge_length_mm[j], ea = r.ea_N[j];
@@ -311,7 +310,24 @@ double stretch(const RodRest& r, const ConstQ& q, int j, Vector3d* g, Eigen::Mat
   return 0.5 * ea * strain * strain * lb;
 }
 
-}  // namespace
+void check_hessian(const BandedLdlt& h, int n) {
+  const int size = 4 * n - 1;
+  if (h.size() != size || h.bandwidth() < std::min(kRodHessianBandwidth, size - 1))
+    throw InputError("rod", "Hessian of size " + std::to_string(h.size()) + " and bandwidth " +
+                                std::to_string(h.bandwidth()) + ": accepted size " + std::to_string(size) +
+                                " and bandwidth >= " + std::to_string(kRodHessianBandwidth));
+}
+
+void unit_angle(const Vector3d& u, const Vector3d& d1b, const Vector3d& tb, double& c, double& s) {
+  c = u.dot(d1b);
+  s = u.cross(d1b).dot(tb);
+  const double r = std::hypot(c, s);
+  if (!(r > 0.0)) throw InputError("rod", "reference directors are not perpendicular to their tangents");
+  c /= r;
+  s /= r;
+}
+
+}  // namespace rod_detail
 
 namespace {
 
@@ -446,11 +462,7 @@ double rod_energy_gradient_into(const RodRest& rest, const ConstQ& q, const RodF
 
 void rod_add_hessian(const RodRest& rest, const ConstQ& q, const RodFrames& frames, BandedLdlt& h) {
   const int n = check_all(rest, q, frames);
-  const int size = 4 * n - 1;
-  if (h.size() != size || h.bandwidth() < std::min(kRodHessianBandwidth, size - 1))
-    throw InputError("rod", "Hessian of size " + std::to_string(h.size()) + " and bandwidth " +
-                                std::to_string(h.bandwidth()) + ": accepted size " + std::to_string(size) +
-                                " and bandwidth >= " + std::to_string(kRodHessianBandwidth));
+  rod_detail::check_hessian(h, n);
   for (int j = 0; j + 1 < n; ++j) {
     Eigen::Matrix3d k;
     stretch(rest, q, j, nullptr, &k);

@@ -131,6 +131,63 @@ TEST(BundleSdf, TubeOnAnAnisotropicRotatedGrid) {
   EXPECT_LE(worst, 0.5 * 1.3) << "largest error " << worst << " mm";
 }
 
+// an analytic sphere distance sampled on a rotated anisotropic grid, wrapped as a model
+VesselModel sphere_model(const Vec3& c, double r) {
+  const ImageGeometry g = aniso_grid({{30, 26, 20}});
+  Image<float> sdf(g, 0.0f);
+  for (int64_t k = 0; k < g.size[2]; ++k)
+    for (int64_t j = 0; j < g.size[1]; ++j)
+      for (int64_t i = 0; i < g.size[0]; ++i)
+        sdf.at(i, j, k) = float((g.index_to_physical(Vec3(double(i), double(j), double(k))) - c).norm() - r);
+  return vessel_model_from_sdf(sdf);
+}
+
+TEST(BundleSdf, GradientIsTheDerivativeOfTheInterpolantInsideAndBeyondTheGrid) {
+  const ImageGeometry g = aniso_grid({{30, 26, 20}});
+  const Vec3 c = g.index_to_physical(Vec3(14.3, 12.6, 9.8));
+  const VesselModel m = sphere_model(c, 7.0);
+  ASSERT_TRUE(m.has_lumen());
+  EXPECT_EQ(m.lumen().voxels.size(), g.voxel_count());
+  EXPECT_FALSE(VesselModel().has_lumen());
+  std::srand(7);
+  auto uniform = [] { return double(std::rand()) / RAND_MAX; };
+  int near_wall = 0;
+  for (int t = 0; t < 300; ++t) {
+    // points inside the grid, and some beyond it (index up to 6 past either end)
+    const Vec3 ijk(-6.0 + 41.0 * uniform(), -6.0 + 37.0 * uniform(), -6.0 + 31.0 * uniform());
+    const Vec3 p = g.index_to_physical(ijk);
+    Vec3 grad;
+    const double v = m.sdf_mm(p, grad);
+    EXPECT_DOUBLE_EQ(v, m.sdf_mm(p));
+    const double h = 1e-6;
+    for (int a = 0; a < 3; ++a) {
+      const Vec3 e = Vec3::Unit(a) * h;
+      const double fd = (m.sdf_mm(p + e) - m.sdf_mm(p - e)) / (2 * h);
+      EXPECT_NEAR(grad[a], fd, 1e-5) << "point " << p.transpose() << " axis " << a;
+    }
+    // near the sphere's surface, inside the grid, the gradient points away from its centre
+    const bool inside_grid = (ijk.array() >= 0.0).all() && ijk[0] <= 29 && ijk[1] <= 25 && ijk[2] <= 19;
+    if (inside_grid && std::abs((p - c).norm() - 7.0) < 2.0) {
+      ++near_wall;
+      EXPECT_GT(grad.normalized().dot((p - c).normalized()), 0.97);
+      EXPECT_NEAR(grad.norm(), 1.0, 0.1);
+    }
+  }
+  EXPECT_GT(near_wall, 10);
+  Vec3 grad;
+  EXPECT_EQ(VesselModel().sdf_mm(Vec3::Zero(), grad), std::numeric_limits<double>::infinity());
+  EXPECT_EQ(grad, Vec3::Zero());
+}
+
+TEST(BundleSdf, ModelFromAnEmptyImageIsRefused) {
+  try {
+    vessel_model_from_sdf(Image<float>());
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("non-empty"), std::string::npos) << e.what();
+  }
+}
+
 TEST(BundleSdf, PlaneWallSitsHalfwayBetweenVoxelCentres) {
   // lumen i <= 10 on a 2.5 mm axis: the wall is the plane i = 10.5, exactly
   ImageGeometry g;

@@ -132,13 +132,25 @@ class VesselModel {
   /// 1-Lipschitz), so a point beyond the grid is never reported deeper inside than it can be: the
   /// conservative choice for contact. +infinity for an empty model. Allocation-free, O(1).
   double sdf_mm(const Vec3& p_lps_mm) const;
+  /// The same distance, and its gradient (unit-free, about unit length near the wall) in
+  /// `gradient`: the exact derivative of the trilinear interpolant (one-sided on voxel faces), and
+  /// outside the box the derivative of the added distance. Zero gradient for an empty model.
+  double sdf_mm(const Vec3& p_lps_mm, Vec3& gradient) const;
+  /// True when the model has a lumen signed distance (a loaded bundle or vessel_model_from_sdf).
+  bool has_lumen() const;
 
   struct Data;
 
  private:
   std::shared_ptr<const Data> data_;
   friend VesselModel load_bundle(const std::filesystem::path& dir);
+  friend VesselModel vessel_model_from_sdf(Image<float> sdf_mm);
 };
+
+/// A model holding only a lumen: `sdf_mm` (mm, negative inside) and the mask sdf < 0 on its grid,
+/// no meshes, centreline or openings. For analytic test scenes (a straight or curved tube) and
+/// for lumens built directly from a phantom. InputError("signed distance") for an empty image.
+VesselModel vessel_model_from_sdf(Image<float> sdf_mm);
 
 /// Loads a bundle folder: checks manifest.json (format "vasculab-bundle", format_version 1,
 /// units "mm", frame "LPS") and that each of the nine artefacts is listed, present and has the

@@ -2,8 +2,11 @@
 // Symmetric band matrices factorised as L D L^T in place: the linear solve inside every Newton
 // iteration of a rod (each energy term couples only neighbouring nodes, so a rod's Hessian is
 // banded). Storage and work are allocated once, by the constructor; factorize and solve allocate
-// nothing, so they may run inside the real-time step.
+// nothing, so they may run inside the real-time step. Stored by columns; bandwidths 7, 10 (a rod's
+// Hessian) and 11 are factorised by kernels unrolled at compile time (in AVX2 where the CPU has it,
+// chosen at run time), any other by a generic loop.
 #include <cstddef>
+#include <utility>
 #include <vector>
 
 namespace vasculab {
@@ -27,8 +30,12 @@ class BandedLdlt {
   /// Sets every entry to zero (and forgets the factorisation).
   void set_zero();
   /// Adds `v` to entries (i, j) and (j, i) (once when i == j). |i - j| must be <= bandwidth and
-  /// both indices in 0..n-1 (checked: a broken invariant aborts).
-  void add(int i, int j, double v);
+  /// both indices in 0..n-1 (checked: a broken invariant aborts). Inline: assembly calls it per entry.
+  void add(int i, int j, double v) {
+    if (i < j) std::swap(i, j);
+    if (!(j >= 0 && i < n_ && i - j <= bw_)) outside_band();
+    at(i, i - j) += v;
+  }
   /// Entry (i, j) of the matrix as assembled (before factorize), 0 outside the band.
   double get(int i, int j) const;
 
@@ -42,11 +49,19 @@ class BandedLdlt {
   void solve(double* b) const;
 
  private:
-  double& at(int i, int d) { return band_[static_cast<size_t>(i) * stride_ + d]; }  // (i, i - d)
-  double at(int i, int d) const { return band_[static_cast<size_t>(i) * stride_ + d]; }
+  friend struct BandedLdltTester;  // the tests run the generic loops against the fixed-bandwidth kernels
+  // `path` for bandwidths 7, 10 and 11: 0 the generic loop, 1 the compile-time kernel, 2 that
+  // kernel in AVX2 where the CPU has it (factorize's choice). The kernels do the loop's operations
+  // in its order (equal to rounding, bit for bit with gcc on x86-64); AVX2 equals portable exactly
+  int factorize_impl(double min_pivot_ratio, int path);
+  [[noreturn]] static void outside_band();  // add's broken invariant: aborts
+  void solve_impl(double* b, bool kernels) const;  // kernels: unrolled sweeps for 7, 10 and 11
+  double& at(int i, int d) { return band_[static_cast<size_t>(i - d) * stride_ + d]; }  // (i, i - d)
+  double at(int i, int d) const { return band_[static_cast<size_t>(i - d) * stride_ + d]; }
   int n_, bw_, cap_, bw_cap_, stride_;
-  std::vector<double> band_;  // row i: entries (i, i), (i, i-1), ..., (i, i-bw)
-  std::vector<double> work_;   // one row of L D while factorising
+  // column j: entries (j, j), (j + 1, j), ..., (j + bw, j), then zero padding up to an even stride
+  // (every column starts on a pair of doubles); after factorize: D(j), L(j + 1, j), ..., L(j + bw, j)
+  std::vector<double> band_;
   std::vector<double> inv_d_;  // 1 / D
   bool factored_ = false;
 };

@@ -34,7 +34,8 @@ vasculab_test_suite(modeller_tests SOURCES ${VASCULAB_MODELLER_TESTS}
 # one foo_test.cpp per simulator/src/foo.cpp
 file(GLOB VASCULAB_SIMULATOR_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/simulator/*_test.cpp)
 if(VASCULAB_SIMULATOR_TESTS)
-  vasculab_test_suite(simulator_tests SOURCES ${VASCULAB_SIMULATOR_TESTS}
+  # malloc_count.cpp interposes malloc: the real-time code's tests count allocations
+  vasculab_test_suite(simulator_tests SOURCES ${VASCULAB_SIMULATOR_TESTS} support/malloc_count.cpp
     LIBS vasculab::simulator nlohmann_json::nlohmann_json)
 endif()
 

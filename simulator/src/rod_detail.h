@@ -1,6 +1,6 @@
 #pragma once
 // Internals shared by rod_energy.cpp and rod_hessian.cpp (private to the simulator library): the
-// input checks, the stretching term and the parallel transport of a director.
+// input checks, the parallel transport of a director, the frames' angle and the two gradients.
 #include <Eigen/Dense>
 
 #include "vasculab/simulator/banded.h"
@@ -16,10 +16,6 @@ int check_all(const RodRest& rest, const ConstQ& q, const RodFrames& frames);
 /// Checks that `h` is of size 4n - 1 with bandwidth >= min(kRodHessianBandwidth, 4n - 2).
 void check_hessian(const BandedLdlt& h, int n);
 
-/// Stretching of edge j: returns its energy (N mm); its gradient with respect to the edge vector
-/// (N) into *g and its exact 3x3 Hessian (N/mm) into *h when not null.
-double stretch(const RodRest& rest, const ConstQ& q, int j, Eigen::Vector3d* g, Eigen::Matrix3d* h);
-
 /// Parallel transport of v (perpendicular to unit t0) to unit t.
 inline Eigen::Vector3d transport_d(const Eigen::Vector3d& v, const Eigen::Vector3d& t0, const Eigen::Vector3d& t) {
   return v - (t0 + t) * (v.dot(t) / (1.0 + t0.dot(t)));
@@ -28,6 +24,12 @@ inline Eigen::Vector3d transport_d(const Eigen::Vector3d& v, const Eigen::Vector
 /// cos and sin (c, s) of the angle about tb from u to d1b (both perpendicular to tb); throws
 /// InputError("rod") when they are not.
 void unit_angle(const Eigen::Vector3d& u, const Eigen::Vector3d& d1b, const Eigen::Vector3d& tb, double& c, double& s);
+
+/// Energy (N mm) of a checked rod of n nodes, and its gradient ADDED into `grad` (4n - 1 values):
+/// by hand (rod_hessian.cpp; what rod_energy_gradient uses), and by forward-mode automatic
+/// differentiation of each bend/twist term (rod_energy.cpp; the reference tests compare with).
+double energy_gradient_by_hand(const RodRest& rest, const ConstQ& q, const RodFrames& frames, int n, MutQ grad);
+double energy_gradient_autodiff(const RodRest& rest, const ConstQ& q, const RodFrames& frames, int n, MutQ grad);
 
 }  // namespace rod_detail
 }  // namespace vasculab

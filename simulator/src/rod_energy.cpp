@@ -1,7 +1,8 @@
 // Discrete elastic rod energy (rod_energy.h). Stretching is differentiated by hand. Each
 // bend/twist term, a function of its two edge vectors and two angles, is one templated function:
-// evaluated in double for the energy, with Eigen's forward-mode AutoDiffScalar for the gradient,
-// and with a second-order forward type (value, gradient, Hessian) for the Hessian. The
+// evaluated in double for the energy, with Eigen's forward-mode AutoDiffScalar for the reference
+// gradient (rod_energy_gradient itself uses the hand-written one of rod_hessian.cpp), and with a
+// second-order forward type (value, gradient, Hessian) for the Hessian. The
 // derivatives are exact to rounding and include the reference frames' and reference twist's
 // dependence on positions through parallel transport.
 #include "vasculab/simulator/rod_energy.h"
@@ -17,7 +18,6 @@ namespace vasculab {
 namespace {
 
 using rod_detail::check_all;
-using rod_detail::stretch;
 using rod_detail::transport_d;
 
 using Eigen::Vector3d;
@@ -278,6 +278,20 @@ void check_edge(const Vector3d& e, const Vector3d& frame_tangent, size_t j) {
                                 "turn between frame updates");
 }
 
+// stretching of edge j: energy, gradient along e, Hessian in e
+double stretch(const RodRest& r, const ConstQ& q, int j, Vector3d* g, Eigen::Matrix3d* h) {
+  const Vector3d e = q.segment<3>(4 * j + 4) - q.segment<3>(4 * j);
+  const double l = e.norm(), lb = r.edge_length_mm[j], ea = r.ea_N[j];
+  const double strain = l / lb - 1.0;
+  const Vector3d t = e / l;
+  if (g) *g = ea * strain * t;
+  if (h) {
+    const Eigen::Matrix3d tt = t * t.transpose();
+    *h = (ea / lb) * tt + (ea * strain / l) * (Eigen::Matrix3d::Identity() - tt);
+  }
+  return 0.5 * ea * strain * strain * lb;
+}
+
 }  // namespace
 
 namespace rod_detail {
@@ -295,19 +309,6 @@ int check_all(const RodRest& r, const ConstQ& q, const RodFrames& f) {
   check_frames(f, n);
   for (size_t j = 0; j + 1 < n; ++j) check_edge(q.segment<3>(4 * j + 4) - q.segment<3>(4 * j), f.tangent[j], j);
   return static_cast<int>(n);
-}
-
-double stretch(const RodRest& r, const ConstQ& q, int j, Vector3d* g, Eigen::Matrix3d* h) {
-  const Vector3d e = q.segment<3>(4 * j + 4) - q.segment<3>(4 * j);
-  const double l = e.norm(), lb = r.edge_length_mm[j], ea = r.ea_N[j];
-  const double strain = l / lb - 1.0;
-  const Vector3d t = e / l;
-  if (g) *g = ea * strain * t;
-  if (h) {
-    const Eigen::Matrix3d tt = t * t.transpose();
-    *h = (ea / lb) * tt + (ea * strain / l) * (Eigen::Matrix3d::Identity() - tt);
-  }
-  return 0.5 * ea * strain * strain * lb;
 }
 
 void check_hessian(const BandedLdlt& h, int n) {
@@ -334,7 +335,7 @@ namespace {
 // one pass, in place (no allocation): keep the previous edge's old frame
 template <class Pos>
 void update_frames_unchecked(const Pos& x, size_t n, RodFrames& f) {
-  Vector3d prev_t, prev_d1;
+  Vector3d prev_t = Vector3d::Zero(), prev_d1 = Vector3d::Zero();  // set before first use (j > 0)
   for (size_t j = 0; j + 1 < n; ++j) {
     const Vector3d old_t = f.tangent[j], old_d1 = f.d1[j];
     const Vector3d t = (x(j + 1) - x(j)).normalized();
@@ -439,6 +440,11 @@ double rod_energy_gradient_into(const RodRest& rest, const ConstQ& q, const RodF
   if (grad.size() != q.size())
     throw InputError("rod", "gradient of " + std::to_string(grad.size()) + " values: accepted " + std::to_string(q.size()));
   grad.setZero();
+  return rod_detail::energy_gradient_by_hand(rest, q, frames, n, grad);
+}
+
+double rod_detail::energy_gradient_autodiff(const RodRest& rest, const ConstQ& q, const RodFrames& frames, int n,
+                                            MutQ grad) {
   double e = 0.0;
   for (int j = 0; j + 1 < n; ++j) {
     Vector3d g;

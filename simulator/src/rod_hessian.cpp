@@ -1,7 +1,8 @@
 // The rod energy's gradient and Hessian by hand (rod_hessian.h). One pass over the edges keeps the
 // previous edge's frame; each interior vertex forms its 8 x 8 Hessian in its local values
 // [e_a, theta_a, e_b, theta_b] from the gradients of (kappa_1, kappa_2, m) and, in the exact mode,
-// their second derivatives; it is mapped to the 11 stencil unknowns and added into the band.
+// their second derivatives; it is mapped to the 11 stencil unknowns in an 11 x 11 window that
+// moves along the rod, so each band entry is added into the matrix once.
 //
 // Notation per vertex: A1 = kb . m1, A2 = kb . m2 per edge, so kappa_1 = (A2a + A2b) / 2 and
 // kappa_2 = -(A1a + A1b) / 2. With Psi the 1-form psi + dtheta of an edge's material frame and
@@ -21,7 +22,6 @@ using Eigen::Matrix3d;
 using Eigen::Vector3d;
 using Vec8 = Eigen::Matrix<double, 8, 1>;
 using Mat8 = Eigen::Matrix<double, 8, 8>;
-using Vec11 = Eigen::Matrix<double, 11, 1>;
 using Mat11 = Eigen::Matrix<double, 11, 11>;
 
 enum Pass { kGradientOnly, kGaussNewtonPass, kExactPass };
@@ -33,13 +33,16 @@ Matrix3d skew(const Vector3d& w) {
 }
 
 // an 8-vector with v at the edge slots of edge `side` (0: e_a at 0..2, 1: e_b at 4..6)
-void put(Vec8& g, int side, const Vector3d& v) { g.segment<3>(4 * side) = v; }
+template <class V>
+void put(V&& g, int side, const Vector3d& v) {
+  g.template segment<3>(4 * side) = v;
+}
 
 // one edge at the current state: its tangent, its reference frame carried there from the frame
-// tangent t0, and kb(t0, t) / (2 l) (psi = -that . de), with its derivative in e
+// tangent t0, its material frame, and kb(t0, t) / (2 l) (psi = -that . de) with its derivative in e
 struct Edge {
-  Vector3d e, t, d1, d2;
-  double l = 1.0;
+  Vector3d e, t, d1, m1, m2;
+  double l = 1.0, il = 1.0;  // length and its inverse
   Vector3d kh;   // kb(t0, t) / (2 l)
   Matrix3d dkh;  // d kh / d e (exact pass only)
 };
@@ -49,18 +52,22 @@ Edge edge_at(const ConstQ& q, const RodFrames& f, int j) {
   Edge r;
   r.e = q.segment<3>(4 * j + 4) - q.segment<3>(4 * j);
   r.l = r.e.norm();
-  r.t = r.e / r.l;
+  r.il = 1.0 / r.l;
+  r.t = r.il * r.e;
   const Vector3d& t0 = f.tangent[j];
   r.d1 = rod_detail::transport_d(f.d1[j], t0, r.t);
-  r.d2 = r.t.cross(r.d1);
+  const Vector3d d2 = r.t.cross(r.d1);
+  const double th = q[4 * j + 3], ct = std::cos(th), st = std::sin(th);
+  r.m1 = ct * r.d1 + st * d2;
+  r.m2 = ct * d2 - st * r.d1;
   const double c = 1.0 + t0.dot(r.t);
   const Vector3d kb = (2.0 / c) * t0.cross(r.t);
-  r.kh = kb / (2.0 * r.l);
+  r.kh = (0.5 * r.il) * kb;
   if (kPass == kExactPass) {
-    // d kb / d t = (2 [t0]x - kb t0^T) / c, d t / d e = (I - t t^T) / l, d l / d e = t^T
-    Matrix3d a = (2.0 * skew(t0) - kb * t0.transpose()) / c;
-    a -= (a * r.t) * r.t.transpose();
-    r.dkh = (a - kb * r.t.transpose()) / (2.0 * r.l * r.l);
+    // d kb / d t = (2 [t0]x - kb t0^T) / c, d t / d e = (I - t t^T) / l, d l / d e = t^T; with
+    // 2 t0 x t = c kb the first two give (2 [t0]x - kb (t0 + t)^T) / (c l)
+    const double s = 0.5 * r.il * r.il;
+    r.dkh = (s / c) * (2.0 * skew(t0) - kb * (t0 + r.t).transpose()) - s * kb * r.t.transpose();
   }
   return r;
 }
@@ -68,35 +75,37 @@ Edge edge_at(const ConstQ& q, const RodFrames& f, int j) {
 // stretching of one edge: energy, gradient in e into g, Hessian in e added into h; the
 // Gauss-Newton pass keeps the transverse term only in tension
 template <int kPass>
-double stretch_term(const Edge& ed, double lbar, double ea, Vector3d& g, Matrix3d* h) {
-  const double strain = ed.l / lbar - 1.0;
+double stretch_term(const Edge& ed, double rest_mm, double ea, Vector3d& g, Matrix3d* h) {
+  const double strain = ed.l / rest_mm - 1.0;
   g = ea * strain * ed.t;
   if (kPass != kGradientOnly) {
     const Matrix3d tt = ed.t * ed.t.transpose();
-    *h += (ea / lbar) * tt;
-    if (kPass == kExactPass || strain > 0.0) *h += (ea * strain / ed.l) * (Matrix3d::Identity() - tt);
+    *h += (ea / rest_mm) * tt;
+    if (kPass == kExactPass || strain > 0.0) *h += (ea * strain * ed.il) * (Matrix3d::Identity() - tt);
   }
-  return 0.5 * ea * strain * strain * lbar;
+  return 0.5 * ea * strain * strain * rest_mm;
 }
 
-// adds the 8 x 8 local Hessian, as 11 x 11 stencil Hessian (e_a = x1 - x0, e_b = x2 - x1), into h
-void add_stencil(const Mat8& h8, int base, BandedLdlt& h) {
-  // local index of each stencil unknown's +1 and -1 coefficient (-1: none)
-  static constexpr int kPlus[11] = {-1, -1, -1, 3, 0, 1, 2, 7, 4, 5, 6};
-  static constexpr int kMinus[11] = {0, 1, 2, -1, 4, 5, 6, -1, -1, -1, -1};
+// the 11 x 11 stencil Hessian A^T h8 A of the local one (e_a = x1 - x0, e_b = x2 - x1), added to
+// the window
+void add_stencil(const Mat8& h8, Mat11& win) {
   Eigen::Matrix<double, 8, 11> b;  // h8 A
-  for (int c = 0; c < 11; ++c) {
-    b.col(c).setZero();
-    if (kPlus[c] >= 0) b.col(c) += h8.col(kPlus[c]);
-    if (kMinus[c] >= 0) b.col(c) -= h8.col(kMinus[c]);
-  }
-  for (int r = 0; r < 11; ++r)
-    for (int c = 0; c <= r; ++c) {
-      double v = 0.0;
-      if (kPlus[r] >= 0) v += b(kPlus[r], c);
-      if (kMinus[r] >= 0) v -= b(kMinus[r], c);
-      h.add(base + r, base + c, v);
-    }
+  b.middleCols<3>(0) = -h8.middleCols<3>(0);
+  b.col(3) = h8.col(3);
+  b.middleCols<3>(4) = h8.middleCols<3>(0) - h8.middleCols<3>(4);
+  b.col(7) = h8.col(7);
+  b.middleCols<3>(8) = h8.middleCols<3>(4);
+  win.middleRows<3>(0) -= b.middleRows<3>(0);
+  win.row(3) += b.row(3);
+  win.middleRows<3>(4) += b.middleRows<3>(0) - b.middleRows<3>(4);
+  win.row(7) += b.row(7);
+  win.middleRows<3>(8) += b.middleRows<3>(4);
+}
+
+// adds the window's lower triangle, columns c0..c1-1, into h at unknown `base`
+void flush(const Mat11& win, int base, int c0, int c1, BandedLdlt& h) {
+  for (int c = c0; c < c1; ++c)
+    for (int r = c; r < 11; ++r) h.add(base + r, base + c, win(r, c));
 }
 
 void add_gradient(const Vec8& g8, int base, MutQ& grad) {
@@ -114,24 +123,23 @@ double vertex_term(const RodRest& rest, const RodFrames& f, const ConstQ& q, int
                    Vec8& g8, Mat8& h8) {
   const double eba = rest.edge_length_mm[i - 1], ebb = rest.edge_length_mm[i];
   const double lbar = 0.5 * (eba + ebb);
-  const double ei = rest.ei_Nmm2[i - 1] / lbar, gj = rest.gj_Nmm2[i - 1] / lbar;
+  const double ilbar = 1.0 / lbar, ei = rest.ei_Nmm2[i - 1] * ilbar, gj = rest.gj_Nmm2[i - 1] * ilbar;
   const double tha = q[4 * i - 1], thb = q[4 * i + 3];
+  const Vector3d &m1a = a.m1, &m2a = a.m2, &m1b = b.m1, &m2b = b.m2;
 
   // curvature binormal kb = 2 e_a x e_b / den and its material components
   const double den = eba * ebb + a.e.dot(b.e);
-  const Vector3d kb = (2.0 / den) * a.e.cross(b.e);
-  const double ca = std::cos(tha), sa = std::sin(tha), cb = std::cos(thb), sb = std::sin(thb);
-  const Vector3d m1a = ca * a.d1 + sa * a.d2, m2a = ca * a.d2 - sa * a.d1;
-  const Vector3d m1b = cb * b.d1 + sb * b.d2, m2b = cb * b.d2 - sb * b.d1;
+  const double iden = 1.0 / den;
+  const Vector3d kb = (2.0 * iden) * a.e.cross(b.e);
   const double a1a = kb.dot(m1a), a2a = kb.dot(m2a), a1b = kb.dot(m1b), a2b = kb.dot(m2b);
   const double k1 = 0.5 * (a2a + a2b), k2 = -0.5 * (a1a + a1b);
   // gradient of kb . w for a constant w: (2 e_b x w - e_b (kb . w), 2 w x e_a - e_a (kb . w)) / den
   const auto grad_kb = [&](const Vector3d& w) {
     const double kw = kb.dot(w);
     Vec8 g;
-    put(g, 0, (2.0 * b.e.cross(w) - kw * b.e) / den);
+    put(g, 0, iden * (2.0 * b.e.cross(w) - kw * b.e));
     g[3] = 0.0;
-    put(g, 1, (2.0 * w.cross(a.e) - kw * a.e) / den);
+    put(g, 1, iden * (2.0 * w.cross(a.e) - kw * a.e));
     g[7] = 0.0;
     return g;
   };
@@ -145,72 +153,78 @@ double vertex_term(const RodRest& rest, const RodFrames& f, const ConstQ& q, int
 
   // reference twist: angle about t_b from d1_a transported to edge b to d1_b, continued from
   // the frames' twist; nu = kb(t_a, t_b)
-  double c0, s0;
-  const Vector3d& ta0 = f.tangent[i - 1];
+  // (c0, s0): the frames' own angle at their tangents, up to a positive factor
   const Vector3d& tb0 = f.tangent[i];
-  rod_detail::unit_angle(rod_detail::transport_d(f.d1[i - 1], ta0, tb0), f.d1[i], tb0, c0, s0);
+  const Vector3d u0 = rod_detail::transport_d(f.d1[i - 1], f.tangent[i - 1], tb0);
+  double c0 = u0.dot(f.d1[i]), s0 = u0.cross(f.d1[i]).dot(tb0);
+  if (!(c0 * c0 + s0 * s0 > 0.0)) rod_detail::unit_angle(u0, f.d1[i], tb0, c0, s0);  // throws
   const Vector3d u = rod_detail::transport_d(a.d1, a.t, b.t);
   const double cs = u.dot(b.d1), sn = u.cross(b.d1).dot(b.t);
   const double m = f.twist[i - 1] + std::atan2(sn * c0 - cs * s0, cs * c0 + sn * s0);
   const double cab = 1.0 + a.t.dot(b.t);
-  const Vector3d nu = (2.0 / cab) * a.t.cross(b.t);
+  const double icab = 1.0 / cab;
+  const Vector3d nu = (2.0 * icab) * a.t.cross(b.t);
   Vec8 gtw;
-  put(gtw, 0, a.kh + nu / (2.0 * a.l));
+  put(gtw, 0, a.kh + (0.5 * a.il) * nu);
   gtw[3] = -1.0;
-  put(gtw, 1, nu / (2.0 * b.l) - b.kh);
+  put(gtw, 1, (0.5 * b.il) * nu - b.kh);
   gtw[7] = 1.0;
 
   const double r1 = k1 - rest.kappa_bar[i - 1].x(), r2 = k2 - rest.kappa_bar[i - 1].y();
   const double rt = thb - tha + m - rest.twist_bar[i - 1];
   g8 = (ei * r1) * gk1 + (ei * r2) * gk2 + (gj * rt) * gtw;
-  if (kPass != kGradientOnly) {
-    h8.noalias() += ei * gk1 * gk1.transpose();
-    h8.noalias() += ei * gk2 * gk2.transpose();
-    h8.noalias() += gj * gtw * gtw.transpose();
+  if (kPass == kGradientOnly) return 0.5 * ei * (r1 * r1 + r2 * r2) + 0.5 * gj * rt * rt;
+  // the Hessian as sum_k U_k V_k^T plus 3 x 3 blocks, symmetrised (its exact value is
+  // symmetric, so a term may stand for half of itself plus half of its transpose)
+  constexpr int kRank = kPass == kExactPass ? 8 : 3;
+  Eigen::Matrix<double, 8, kRank> uu, vv;
+  uu.col(0) = ei * gk1;
+  vv.col(0) = gk1;
+  uu.col(1) = ei * gk2;
+  vv.col(1) = gk2;
+  uu.col(2) = gj * gtw;
+  vv.col(2) = gtw;
+  if (kPass != kExactPass) {
+    h8.noalias() += uu.lazyProduct(vv.transpose());
+    return 0.5 * ei * (r1 * r1 + r2 * r2) + 0.5 * gj * rt * rt;
   }
-  if (kPass == kExactPass) {
-    // second derivatives, weighted by the residuals: al H[A2] + be H[A1] per edge, wt H[m]
-    const double al = 0.5 * ei * r1, be = -0.5 * ei * r2, wt = gj * rt;
-    Mat8 x = Mat8::Zero();  // not yet symmetric
-    const auto edge_part = [&](int side, const Edge& ed, const Vector3d& m1, const Vector3d& m2, double a1,
-                               double a2, const Vec8& psi) {
-      // d m2 = -t (m2 . dt) - Psi m1, d m1 = -t (m1 . dt) + Psi m2 (kb . t = 0), dt = P de / l
-      Vec8 ew = Vec8::Zero();
-      put(ew, side, (al * m2 + be * m1) / ed.l);
-      x.noalias() -= grad_kb(ed.t) * ew.transpose();
-      const Vec8 gm = grad_kb(al * m1 - be * m2);
-      x.noalias() -= gm * psi.transpose();
-      x.noalias() -= psi * gm.transpose();
-      x.noalias() -= (al * a2 + be * a1) * psi * psi.transpose();
-      // Psi's own derivative: d(-kh . de) = -de^T dkh de'
-      x.block<3, 3>(4 * side, 4 * side) += (al * a1 - be * a2) * ed.dkh;
-    };
-    edge_part(0, a, m1a, m2a, a1a, a2a, psia);
-    edge_part(1, b, m1b, m2b, a1b, a2b, psib);
-    // w . d2 kb for w = al (m2a + m2b) + be (m1a + m1b), from kb den = 2 e_a x e_b
-    const Vector3d w = al * (m2a + m2b) + be * (m1a + m1b);
-    const Vec8 gw = grad_kb(w);
-    Vec8 gden;
-    put(gden, 0, b.e);
-    gden[3] = 0.0;
-    put(gden, 1, a.e);
-    gden[7] = 0.0;
-    x.noalias() -= (gw / den) * gden.transpose();
-    x.noalias() -= gden * (gw / den).transpose();
-    const Matrix3d cross_ab = (-2.0 * skew(w) - kb.dot(w) * Matrix3d::Identity()) / den;
-    x.block<3, 3>(0, 4) += cross_ab;
-    x.block<3, 3>(4, 0) += cross_ab.transpose();
-    // the reference twist: d nu / d t_a = (-2 [t_b]x - nu t_b^T) / cab, d nu / d t_b = (2 [t_a]x - nu t_a^T) / cab
-    Matrix3d na = (-2.0 * skew(b.t) - nu * b.t.transpose()) / cab;
-    Matrix3d nb = (2.0 * skew(a.t) - nu * a.t.transpose()) / cab;
-    na -= (na * a.t) * a.t.transpose();  // times P_a
-    nb -= (nb * b.t) * b.t.transpose();
-    x.block<3, 3>(0, 0) += wt * (a.dkh + (na - nu * a.t.transpose()) / (2.0 * a.l * a.l));
-    x.block<3, 3>(0, 4) += (wt / (2.0 * a.l * b.l)) * nb;
-    x.block<3, 3>(4, 0) += (wt / (2.0 * a.l * b.l)) * na;
-    x.block<3, 3>(4, 4) += wt * ((nb - nu * b.t.transpose()) / (2.0 * b.l * b.l) - b.dkh);
-    h8 += 0.5 * (x + x.transpose());
-  }
+  // second derivatives, weighted by the residuals: al H[A2] + be H[A1] per edge, wt H[m]
+  const double al = 0.5 * ei * r1, be = -0.5 * ei * r2, wt = gj * rt;
+  Mat8 x = Mat8::Zero();
+  const auto edge_part = [&](int side, const Edge& ed, const Vector3d& m1, const Vector3d& m2, double a1, double a2,
+                             const Vec8& psi, int k) {
+    // d m2 = -t (m2 . dt) - Psi m1, d m1 = -t (m1 . dt) + Psi m2 (kb . t = 0), dt = P de / l
+    uu.col(k) = -grad_kb(ed.t);
+    vv.col(k).setZero();
+    vv.col(k).template segment<3>(4 * side) = ed.il * (al * m2 + be * m1);
+    // -(gm Psi^T + Psi gm^T) - (al A2 + be A1) Psi Psi^T
+    uu.col(k + 1) = -2.0 * grad_kb(al * m1 - be * m2) - (al * a2 + be * a1) * psi;
+    vv.col(k + 1) = psi;
+    // Psi's own derivative: d(-kh . de) = -de^T dkh de'
+    x.block<3, 3>(4 * side, 4 * side) = (al * a1 - be * a2) * ed.dkh;
+  };
+  edge_part(0, a, m1a, m2a, a1a, a2a, psia, 3);
+  edge_part(1, b, m1b, m2b, a1b, a2b, psib, 5);
+  // w . d2 kb for w = al (m2a + m2b) + be (m1a + m1b), from kb den = 2 e_a x e_b
+  const Vector3d w = al * (m2a + m2b) + be * (m1a + m1b);
+  uu.col(7) = (-2.0 * iden) * grad_kb(w);
+  put(vv.col(7), 0, b.e);
+  vv(3, 7) = 0.0;
+  put(vv.col(7), 1, a.e);
+  vv(7, 7) = 0.0;
+  const Matrix3d cross_ab = (-2.0 * iden) * skew(w) - (kb.dot(w) * iden) * Matrix3d::Identity();
+  // the reference twist: d nu / d t_a (I - t_a t_a^T) = (-2 [t_b]x - nu (t_a + t_b)^T) / cab and
+  // d nu / d t_b (I - t_b t_b^T) = (2 [t_a]x - nu (t_a + t_b)^T) / cab (2 t_a x t_b = cab nu)
+  const Vector3d tab = a.t + b.t;
+  const Matrix3d na = icab * (-2.0 * skew(b.t) - nu * tab.transpose());
+  const Matrix3d nb = icab * (2.0 * skew(a.t) - nu * tab.transpose());
+  x.block<3, 3>(0, 0) += wt * (a.dkh + (0.5 * a.il * a.il) * (na - nu * a.t.transpose()));
+  const double sab = 0.5 * wt * a.il * b.il;
+  x.block<3, 3>(0, 4) = cross_ab + sab * nb;
+  x.block<3, 3>(4, 0) = cross_ab.transpose() + sab * na;
+  x.block<3, 3>(4, 4) += wt * ((0.5 * b.il * b.il) * (nb - nu * b.t.transpose()) - b.dkh);
+  x.noalias() += uu.lazyProduct(vv.transpose());  // coefficient-wise: small, fixed sizes
+  h8 += 0.5 * (x + x.transpose());
   return 0.5 * ei * (r1 * r1 + r2 * r2) + 0.5 * gj * rt * rt;
 }
 
@@ -236,6 +250,9 @@ double rod_pass(const RodRest& rest, const ConstQ& q, const RodFrames& f, int n,
         }
     return e;
   }
+  // the stencil of vertex i covers unknowns 4 (i - 1) .. 4 (i - 1) + 10; its first 4 columns are
+  // complete once it is added, so each entry of the band is added to h once
+  Mat11 win = Mat11::Zero();
   for (int i = 1; i + 1 < n; ++i) {
     const Edge cur = edge_at<kPass>(q, f, i);
     Vec8 g8;
@@ -254,13 +271,28 @@ double rod_pass(const RodRest& rest, const ConstQ& q, const RodFrames& f, int n,
       if (kPass != kGradientOnly) h8.block<3, 3>(4, 4) += hs;
     }
     add_gradient(g8, 4 * (i - 1), grad);
-    if (kPass != kGradientOnly) add_stencil(h8, 4 * (i - 1), *h);
+    if (kPass != kGradientOnly) {
+      add_stencil(h8, win);
+      if (i + 2 < n) {
+        flush(win, 4 * (i - 1), 0, 4, *h);
+        const Eigen::Matrix<double, 7, 7> keep = win.bottomRightCorner<7, 7>();
+        win.setZero();
+        win.topLeftCorner<7, 7>() = keep;
+      } else {
+        flush(win, 4 * (i - 1), 0, 11, *h);
+      }
+    }
     prev = cur;
   }
   return e;
 }
 
 }  // namespace
+
+double rod_detail::energy_gradient_by_hand(const RodRest& rest, const ConstQ& q, const RodFrames& frames, int n,
+                                           MutQ grad) {
+  return rod_pass<kGradientOnly>(rest, q, frames, n, grad, nullptr);
+}
 
 double rod_energy_gradient_hessian(const RodRest& rest, const ConstQ& q, const RodFrames& frames, MutQ grad,
                                    BandedLdlt& hessian, RodHessianMode mode) {

@@ -86,7 +86,8 @@ RodRest rod_rest_from_state(const std::vector<Eigen::Vector3d>& positions, const
 double rod_energy(const RodRest& rest, const ConstQ& q, const RodFrames& frames);
 
 /// The same energy, and its gradient (N, N mm per rad) written into `grad` (resized to 4n - 1;
-/// no allocation when it already has that size). Throws as rod_energy.
+/// no allocation when it already has that size), by the hand-written derivatives of
+/// rod_hessian.h. Throws as rod_energy.
 double rod_energy_gradient(const RodRest& rest, const ConstQ& q, const RodFrames& frames,
                            Eigen::VectorXd& grad);
 /// The same into `grad`, which must already hold 4n - 1 values (InputError("rod") otherwise);
@@ -96,8 +97,8 @@ double rod_energy_gradient_into(const RodRest& rest, const ConstQ& q, const RodF
 /// Adds the energy's exact Hessian (all terms, positive or not) into `hessian`, which must be of
 /// size 4n - 1 and bandwidth >= min(kRodHessianBandwidth, 4n - 2) (InputError("rod") otherwise;
 /// throws as rod_energy). Allocates nothing. Cost: about 10 us per node (forward-mode automatic
-/// differentiation), far above the real-time budget of PHYSICS.md: a hand-written Hessian is to
-/// replace it, checked against this one.
+/// differentiation), far above the real-time budget of PHYSICS.md: the step uses the hand-written
+/// rod_energy_gradient_hessian (rod_hessian.h), which is checked against this one.
 void rod_add_hessian(const RodRest& rest, const ConstQ& q, const RodFrames& frames, BandedLdlt& hessian);
 
 /// Convenience: pack positions (n, mm) and thetas (n - 1, rad) into q, and back.

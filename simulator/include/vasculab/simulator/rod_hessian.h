@@ -27,8 +27,10 @@ enum class RodHessianMode {
 /// Energy (N mm) of the rod q (4n - 1 values, layout of rod_energy.h) as rod_energy computes it;
 /// its gradient (N, N mm per rad) written into `grad`, which must hold 4n - 1 values; the Hessian
 /// of `mode` ADDED into `hessian`, which must be of size 4n - 1 and bandwidth >= min(
-/// kRodHessianBandwidth, 4n - 2). One pass, no allocation, about 0.5 to 1 us per node. Throws
-/// InputError("rod") as rod_energy does, and for a gradient or Hessian of the wrong size.
+/// kRodHessianBandwidth, 4n - 2). One pass, no allocation; about 0.45 us per node exact and
+/// 0.27 us Gauss-Newton on one core (rod_hessian_bench, 512 nodes), 20 to 35 times faster than
+/// rod_add_hessian.
+/// Throws InputError("rod") as rod_energy does, and for a gradient or Hessian of the wrong size.
 double rod_energy_gradient_hessian(const RodRest& rest, const ConstQ& q, const RodFrames& frames, MutQ grad,
                                    BandedLdlt& hessian, RodHessianMode mode = RodHessianMode::kExact);
 

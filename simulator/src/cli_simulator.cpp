@@ -1,10 +1,261 @@
+// `vasculab verify physics` (the verification scenes of verify_physics.h) and `vasculab bench
+// catheter` (the step's speed on a stiff wire in a winding tube).
 #include "vasculab/simulator/cli.h"
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <set>
+
+#include "vasculab/common/error.h"
+#include "vasculab/modeller/bundle.h"
+#include "vasculab/modeller/contour.h"
+#include "vasculab/simulator/catheter.h"
+#include "vasculab/simulator/verify_physics.h"
 
 namespace vasculab {
 
-// no simulator commands yet: the rod physics arrives with issue #7.
-void register_simulator_commands(CLI::App& /*app*/) {}
+namespace {
+
+using json = nlohmann::ordered_json;
+using Eigen::Vector3d;
+
+void print_result(const VerifyResult& r, bool as_json) {
+  if (as_json) {
+    json values = json::object();
+    for (const auto& [k, v] : r.values) values[k] = v;
+    std::cout << json{{"case", r.case_name}, {"values", values}, {"steps", r.steps}, {"settled", r.settled}}.dump(2) << "\n";
+    return;
+  }
+  std::cout << "case " << r.case_name << " (" << r.steps << " steps, " << (r.settled ? "at rest" : "NOT at rest") << ")\n";
+  for (const auto& [k, v] : r.values) std::cout << "  " << k << ": " << v << "\n";
+}
+
+void register_verify(CLI::App& app) {
+  CLI::App* verify = app.add_subcommand("verify", "Verification runs of the simulator against analytic answers.");
+  verify->require_subcommand(1);
+  struct Args {
+    std::string name;
+    bool json = false;
+    double length_mm = NAN, ei = NAN, gj = NAN, tip_force_N = NAN, torque_Nmm = NAN, bend_deg = NAN, bend_radius_mm = NAN,
+           mu = NAN, back_tension_N = NAN, angle_deg = NAN, tube_radius_mm = NAN;
+    int elements = 0;
+    std::string shape;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* sub = verify->add_subcommand(
+      "physics",
+      "Build one scene from the parameters, run the real instrument step to rest and print what it measured (lengths mm, "
+      "forces N, torques N mm, stiffnesses N mm^2). Cases and their parameters: cantilever (--length-mm --ei "
+      "--tip-force-N [--elements]: tip_deflection_mm, tip_x_mm, tip_y_mm; clamped along x, dead load along y); torsion "
+      "(--length-mm --gj --torque-Nmm [--elements]: twist_rad); capstan (--bend-deg --bend-radius-mm --mu "
+      "--back-tension-N [--tube-radius-mm]: pull_force_N while pulled back through a rigid curved tube); tip-rest "
+      "(--shape angled --angle-deg --length-mm: tip_angle_deg). Unset parameters take the case's defaults.");
+  sub->add_option("--case", a->name, "cantilever, torsion, capstan or tip-rest")->required();
+  sub->add_option("--length-mm", a->length_mm, "rod length (cantilever, torsion) or bend length (tip-rest), mm");
+  sub->add_option("--ei", a->ei, "bending stiffness, N mm^2 (cantilever)");
+  sub->add_option("--gj", a->gj, "torsional stiffness, N mm^2 (torsion)");
+  sub->add_option("--tip-force-N", a->tip_force_N, "dead tip load, N (cantilever)");
+  sub->add_option("--torque-Nmm", a->torque_Nmm, "dead tip torque, N mm (torsion)");
+  sub->add_option("--elements", a->elements, "elements along the rod (cantilever, torsion; default one per mm)");
+  sub->add_option("--bend-deg", a->bend_deg, "bend angle, degrees (capstan)");
+  sub->add_option("--bend-radius-mm", a->bend_radius_mm, "bend radius, mm (capstan)");
+  sub->add_option("--mu", a->mu, "friction coefficient, static = kinetic (capstan)");
+  sub->add_option("--back-tension-N", a->back_tension_N, "dead tension on the rod's tip, N (capstan)");
+  sub->add_option("--tube-radius-mm", a->tube_radius_mm, "tube radius, mm (capstan)");
+  sub->add_option("--shape", a->shape, "rest shape: angled (tip-rest)");
+  sub->add_option("--angle-deg", a->angle_deg, "tip angle, degrees (tip-rest)");
+  sub->add_flag("--json", a->json, "print JSON");
+  sub->callback([a, sub] {
+    static const std::map<std::string, std::set<std::string>> allowed = {
+        {"cantilever", {"--length-mm", "--ei", "--tip-force-N", "--elements"}},
+        {"torsion", {"--length-mm", "--gj", "--torque-Nmm", "--elements"}},
+        {"capstan", {"--bend-deg", "--bend-radius-mm", "--mu", "--back-tension-N", "--tube-radius-mm"}},
+        {"tip-rest", {"--shape", "--angle-deg", "--length-mm"}}};
+    const auto it = allowed.find(a->name);
+    if (it == allowed.end())
+      throw InputError("--case", "\"" + a->name + "\" is not a case: accepted cantilever, torsion, capstan, tip-rest");
+    for (const CLI::Option* o : sub->get_options()) {
+      const std::string name = o->get_name();
+      if (o->count() == 0 || name == "--case" || name == "--json" || name == "--help") continue;
+      if (!it->second.count(name)) throw InputError(name, "does not apply to --case " + a->name);
+    }
+    auto set = [](double& field, double v) {
+      if (!std::isnan(v)) field = v;
+    };
+    VerifyResult r;
+    if (a->name == "cantilever") {
+      CantileverCase c;
+      set(c.length_mm, a->length_mm);
+      set(c.ei_Nmm2, a->ei);
+      set(c.tip_force_N, a->tip_force_N);
+      c.elements = a->elements;
+      r = verify_cantilever(c);
+    } else if (a->name == "torsion") {
+      TorsionCase c;
+      set(c.length_mm, a->length_mm);
+      set(c.gj_Nmm2, a->gj);
+      set(c.torque_Nmm, a->torque_Nmm);
+      c.elements = a->elements;
+      r = verify_torsion(c);
+    } else if (a->name == "capstan") {
+      CapstanCase c;
+      set(c.bend_deg, a->bend_deg);
+      set(c.bend_radius_mm, a->bend_radius_mm);
+      set(c.mu, a->mu);
+      set(c.back_tension_N, a->back_tension_N);
+      set(c.tube_radius_mm, a->tube_radius_mm);
+      r = verify_capstan(c);
+    } else {
+      TipRestCase c;
+      if (!a->shape.empty()) c.shape = a->shape;
+      set(c.angle_deg, a->angle_deg);
+      set(c.length_mm, a->length_mm);
+      r = verify_tip_rest(c);
+    }
+    print_result(r, a->json);
+  });
+}
+
+// ---- bench catheter ------------------------------------------------------------------------------
+
+// a tube of radius r whose axis winds in the xy-plane, y = A sin(2 pi x / lambda), from x = -5 to
+// x = length: the signed distance on a grid (mm), by projecting each voxel on the axis
+Image<float> winding_tube_sdf(double length_mm, double amplitude_mm, double wavelength_mm, double radius_mm, double spacing_mm) {
+  const double pad = radius_mm + 2.0, k = 2.0 * M_PI / wavelength_mm;
+  ImageGeometry g;
+  g.origin_mm = Vector3d(-5.0 - pad, -amplitude_mm - pad, -pad);
+  const Vector3d hi(length_mm + pad, amplitude_mm + pad, pad);
+  for (int a = 0; a < 3; ++a) g.size[a] = static_cast<int64_t>(std::ceil((hi[a] - g.origin_mm[a]) / spacing_mm)) + 1;
+  g.spacing_mm = Vector3d::Constant(spacing_mm);
+  Image<float> sdf(g, 0.0f);
+  for (int64_t i = 0; i < g.size[0]; ++i) {
+    const double x = g.origin_mm.x() + spacing_mm * double(i);
+    for (int64_t j = 0; j < g.size[1]; ++j) {
+      const double y = g.origin_mm.y() + spacing_mm * double(j);
+      // nearest axis point: Newton on t for (t - x)^2 + (A sin kt - y)^2, from t = x
+      double t = std::clamp(x, -5.0, length_mm);
+      for (int it = 0; it < 8; ++it) {
+        const double s = amplitude_mm * std::sin(k * t), ds = amplitude_mm * k * std::cos(k * t), dds = -amplitude_mm * k * k * std::sin(k * t);
+        const double f = (t - x) + (s - y) * ds, df = 1.0 + ds * ds + (s - y) * dds;
+        t = std::clamp(t - f / std::max(df, 0.1), -5.0, length_mm);
+      }
+      const double dxy = std::hypot(t - x, amplitude_mm * std::sin(k * t) - y);
+      for (int64_t kk = 0; kk < g.size[2]; ++kk) {
+        const double z = g.origin_mm.z() + spacing_mm * double(kk);
+        sdf.at(i, j, kk) = float(std::hypot(dxy, z) - radius_mm);
+      }
+    }
+  }
+  return sdf;
+}
+
+void register_bench(CLI::App& app) {
+  CLI::App* bench = app.add_subcommand("bench", "Speed measurements of the real-time parts.");
+  bench->require_subcommand(1);
+  struct Args {
+    int nodes = 256, steps = 2000, iterations = 4;
+    int triangles = 50000;
+    bool coaxial = false, json = false;
+    std::string instrument;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* sub = bench->add_subcommand(
+      "catheter",
+      "Time the instrument step (one core, 1 ms steps) for a guidewire of --nodes nodes (1 mm elements) pushed and "
+      "twisted inside a winding tube whose surface has at least --triangles triangles, pressing on its wall. Prints "
+      "step_ms_median, step_ms_p99, nodes and contacts per step.");
+  sub->add_option("--nodes", a->nodes, "nodes per instrument (1 mm apart)")->check(CLI::Range(16, 4000));
+  sub->add_option("--triangles", a->triangles, "lower bound on the lumen surface's triangles")->check(CLI::Range(1000, 2000000));
+  sub->add_option("--steps", a->steps, "timed steps")->check(CLI::Range(10, 1000000));
+  sub->add_option("--newton", a->iterations, "Newton iterations per step at most")->check(CLI::Range(1, 100));
+  sub->add_flag("--coaxial", a->coaxial, "a guidewire inside a catheter (not built yet)");
+  sub->add_flag("--json", a->json, "print JSON");
+  sub->callback([a] {
+    if (a->coaxial)
+      throw InputError("--coaxial", "coaxial instruments are not built yet (issue 7 is open): run without it");
+    // the tube: long enough for the wire, fine enough for the asked surface size
+    const double length = a->nodes + 60.0, radius = 3.0;
+    double spacing = 0.5;
+    Image<float> sdf = winding_tube_sdf(length, 6.0, 80.0, radius, spacing);
+    size_t tris = 0;
+    for (;;) {
+      Image<uint8_t> mask(sdf.geometry, 0);
+      for (size_t v = 0; v < mask.voxels.size(); ++v) mask.voxels[v] = sdf.voxels[v] < 0.0f ? 1 : 0;
+      tris = contour_mask(mask, true).triangles.size();
+      if (static_cast<int>(tris) >= a->triangles || spacing < 0.1) break;
+      spacing *= 0.8;
+      sdf = winding_tube_sdf(length, 6.0, 80.0, radius, spacing);
+    }
+    const VesselModel vessel = vessel_model_from_sdf(std::move(sdf));
+    // a stiff guidewire (0.035 in nitinol shaft) along the axis, pushed and twisted
+    InstrumentModel model;
+    Sheath sh;
+    sh.direction = Vector3d(1, 0, 0);
+    sh.bend_towards = Vector3d(0, 1, 0);
+    RodDiscretisation d;
+    d.tip_element_mm = 1.0;
+    d.fine_length_mm = 5000.0;
+    d.proximal_element_mm = 1.0;
+    d.max_nodes = a->nodes + 8;
+    model.rods.push_back(make_rod_model(uniform_instrument(a->nodes + 200.0, 98.0, 74.0, 0.89, 2e-3, 1e-8, "hydrophilic"), sh, d));
+    model.solver.max_newton_iterations = a->iterations;
+    const double depth = a->nodes - 1.5;
+    SimState st = init_state(model, {depth});
+    std::vector<Vector3d> path;
+    const double k = 2.0 * M_PI / 80.0;
+    for (double x = 0.0; x <= length; x += 0.25) path.push_back(Vector3d(x, 6.0 * std::sin(k * x), 0.0));
+    place_rod_along(model, st, 0, path);
+    Inputs in;
+    in.instruments.resize(1);
+    in.instruments[0].depth_mode = InstrumentInput::Mode::kVelocity;
+    in.instruments[0].roll_mode = InstrumentInput::Mode::kVelocity;
+    // settle, then time: push and pull at up to 20 mm/s, roll at up to 3 rad/s
+    for (int s = 0; s < 100; ++s) step(model, vessel, in, st);
+    std::vector<double> ms;
+    ms.reserve(a->steps);
+    double contacts = 0.0, nodes = 0.0, iterations = 0.0, residual = 0.0;
+    for (int s = 0; s < a->steps; ++s) {
+      in.instruments[0].depth_speed_mm_per_s = 20.0 * std::sin(2.0 * M_PI * s / 1000.0);
+      in.instruments[0].roll_speed_rad_per_s = 3.0 * std::sin(2.0 * M_PI * s / 700.0);
+      const auto t0 = std::chrono::steady_clock::now();
+      step(model, vessel, in, st);
+      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      contacts += st.stats.contacts;
+      nodes += st.rods[0].n - 2;
+      iterations += st.stats.newton_iterations;
+      residual = std::max(residual, st.stats.residual_N);
+    }
+    std::sort(ms.begin(), ms.end());
+    const double median = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
+    json j = {{"step_ms_median", median},
+              {"step_ms_p99", p99},
+              {"nodes", nodes / a->steps},
+              {"contacts_per_step", contacts / a->steps},
+              {"newton_iterations_per_step", iterations / a->steps},
+              {"largest_residual_N", residual},
+              {"unconverged_steps", st.stats.unconverged_steps},
+              {"solver_failures", st.stats.solver_failures},
+              {"surface_triangles", tris},
+              {"instruments", 1},
+              {"steps", a->steps}};
+    if (a->json)
+      std::cout << j.dump(2) << "\n";
+    else
+      for (const auto& [key, v] : j.items()) std::cout << key << ": " << v << "\n";
+  });
+}
+
+}  // namespace
+
+void register_simulator_commands(CLI::App& app) {
+  register_verify(app);
+  register_bench(app);
+}
 
 }  // namespace vasculab

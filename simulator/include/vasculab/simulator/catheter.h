@@ -1,0 +1,221 @@
+#pragma once
+// Guidewires and catheters pushed and twisted through a rigid lumen at haptic rate: the const
+// model (instruments, sheath, contact and solver settings), the mutable state, and `step`
+// (simulator/PHYSICS.md gives the design and its reasons).
+//
+// Frames and units: positions in mm in the LPS patient frame, forces in N, torques in N mm, time
+// in s, angles in rad. Each instrument is a discrete elastic rod (rod_energy.h) whose nodes are
+// ordered from the distal tip (node 0) to the sheath; two fixed nodes close it: the sheath node
+// at the access point and a "ghost" node 1 mm behind it, which clamp the direction, and the
+// ghost edge's material angle, which carries the roll. Only the inserted length is simulated:
+// nodes are material points at fixed arc lengths from the tip, and they enter (or leave) at the
+// sheath as the insertion depth grows (or shrinks); the edge into the sheath has a rest length
+// that follows the depth. Signs: depth grows as the instrument goes in; roll is positive
+// clockwise seen from the operator looking along the instrument (a right-handed turn about the
+// insertion direction); the proximal axial force is positive when it resists insertion, the
+// proximal torque positive when it resists positive roll.
+#include <Eigen/Dense>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "vasculab/simulator/banded.h"
+#include "vasculab/simulator/instrument.h"
+#include "vasculab/simulator/rod_energy.h"
+
+namespace vasculab {
+
+class VesselModel;
+
+/// The access sheath: where and in which direction every instrument enters.
+struct Sheath {
+  Eigen::Vector3d point_mm = Eigen::Vector3d::Zero();        ///< LPS, mm: the sheath's tip, inside the lumen
+  Eigen::Vector3d direction = Eigen::Vector3d(0, 0, 1);       ///< unit insertion direction (normalised on use)
+  Eigen::Vector3d bend_towards = Eigen::Vector3d(1, 0, 0);    ///< at roll 0 a shaped tip bends towards this side
+};
+
+/// How one instrument is cut into elements.
+struct RodDiscretisation {
+  double tip_element_mm = 1.0;       ///< element length over the distal `fine_length_mm`, (0, 5]
+  double fine_length_mm = 100.0;     ///< length from the tip cut at tip_element_mm, >= 0
+  double proximal_element_mm = 2.0;  ///< element length beyond, >= tip_element_mm, <= 10
+  int max_nodes = 0;                 ///< node pool (simulated nodes + 2); 0: enough for the whole length
+};
+
+/// Wall contact and friction (SDF penalty with stick anchors; PHYSICS.md "Contact").
+struct ContactOptions {
+  double wall_stiffness_N_per_mm = 200.0;      ///< normal penalty per contact point, > 0
+  double friction_stiffness_N_per_mm = 200.0;  ///< tangential stick spring per contact point, > 0
+  double margin_mm = 0.5;                      ///< points this close to the wall are tracked, >= 0
+  double event_force_N = 0.5;                  ///< a contact above this normal force is a wall-force event, > 0
+  /// Coulomb coefficients against the vessel wall per coating (index Coating): static and kinetic,
+  /// static >= kinetic >= 0. Estimates, see scenarios/instruments/README.md.
+  double mu_static[4] = {0.25, 0.05, 0.12, 0.15};
+  double mu_kinetic[4] = {0.18, 0.03, 0.08, 0.10};
+  bool enabled = true;  ///< false: no wall at all (instruments in free space)
+};
+
+enum class Integrator {
+  kBackwardEuler,  ///< L-stable, dissipative: sessions
+  kTrapezoidal,    ///< Newmark average acceleration: conserves the energy of linear undamped motion
+  kMidpoint,       ///< implicit midpoint: symplectic for resolved motion
+  kBdf2,           ///< second-order backward differences: L-stable, damps only unresolved (stiff) modes
+};
+
+struct SolverOptions {
+  double dt_s = 1e-3;                     ///< fixed step, (0, 0.05]
+  Integrator integrator = Integrator::kBackwardEuler;
+  int max_newton_iterations = 4;          ///< per step, >= 1
+  double force_tolerance_N = 1e-4;        ///< stop when every free generalised force (N, N mm) is below this (0.1 mN: under what a haptic device resolves)
+  bool damping = true;                    ///< false: no fluid drag (undamped free motion)
+  /// true: no inertia and no drag, each step is the equilibrium under this step's inputs
+  /// (verification scenes run to rest this way; friction keeps its stick anchors)
+  bool quasi_static = false;
+  /// the rod's exact Hessian (indefinite away from rest: shifted until it factorises) instead of
+  /// its positive semi-definite Gauss-Newton part (rod_hessian.h)
+  bool exact_hessian = true;
+  double max_insertion_speed_mm_per_s = 1000.0;  ///< inputs asking for more are rate-limited (flagged)
+  double max_roll_speed_rad_per_s = 60.0;
+};
+
+/// One instrument of the scene, with everything `step` reads and never changes.
+struct RodModel {
+  InstrumentSpec spec;
+  RodDiscretisation discretisation;
+  Sheath sheath;
+  std::vector<double> grid_s_mm;  ///< material arc length of each possible node from the tip, increasing
+  double ghost_length_mm = 0.1;   ///< rest length of the sheath-to-ghost edge (a tenth of the tip element)
+  double ea_N = 0;                ///< axial stiffness used (inextensible: 1e5 N)
+  int capacity_nodes = 0;         ///< node pool, including the sheath and ghost nodes
+};
+
+/// The const model of a scene: its instruments, contact and solver settings.
+struct InstrumentModel {
+  std::vector<RodModel> rods;
+  ContactOptions contact;
+  SolverOptions solver;
+};
+
+/// Builds one instrument's model: the element grid from `disc` (InputError("discretisation", ...)
+/// naming the bad field), the sheath (InputError("sheath", ...) for a zero direction or a
+/// bend_towards parallel to it) and the pool size.
+RodModel make_rod_model(const InstrumentSpec& spec, const Sheath& sheath, const RodDiscretisation& disc = {});
+
+/// Checks contact and solver options; InputError("contact" / "solver", "<field>: ...") otherwise.
+void validate_options(const ContactOptions& contact, const SolverOptions& solver);
+
+/// What drives one instrument at the proximal end this step.
+struct InstrumentInput {
+  enum class Mode { kPosition, kVelocity };
+  Mode depth_mode = Mode::kPosition;
+  double depth_mm = 0;               ///< position target (mm inserted past the sheath)
+  double depth_speed_mm_per_s = 0;   ///< velocity target
+  Mode roll_mode = Mode::kPosition;
+  double roll_rad = 0;               ///< position target
+  double roll_speed_rad_per_s = 0;   ///< velocity target
+  Eigen::Vector3d tip_force_N = Eigen::Vector3d::Zero();  ///< dead load on the tip node (verification scenes)
+  double tip_torque_Nmm = 0;         ///< dead torque about the tip edge, right-handed towards the tip
+};
+
+struct Inputs {
+  std::vector<InstrumentInput> instruments;  ///< one per rod of the model
+};
+
+/// A contact of one step (output).
+struct RodContact {
+  int rod = 0;
+  double s_mm = 0;                  ///< material arc length from the tip
+  Eigen::Vector3d point_mm;         ///< on the rod's axis
+  Eigen::Vector3d normal;           ///< unit, from the wall into the lumen
+  double normal_force_N = 0;        ///< wall on rod, >= 0
+  Eigen::Vector3d friction_force_N; ///< wall on rod, tangential
+  bool sliding = false;
+};
+
+/// One contact point's persistent friction state (a stick anchor).
+struct ContactSlot {
+  bool active = false, sliding = false;
+  Eigen::Vector3d anchor_mm = Eigen::Vector3d::Zero();
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();  ///< wall normal at the step's start
+  double normal_force_N = 0;                         ///< from the previous step (friction is lagged)
+  // a free point: its distance to the wall (less the margin) when last queried, and where it was
+  // then; a Newton step never moves it further than that without querying it again
+  double clearance_mm = 0;
+  Eigen::Vector3d queried_at_mm = Eigen::Vector3d::Zero();
+  /// an active point: the wall as its tangent plane where the point was queried, for the whole
+  /// step (smooth in the Newton loop): gap(x) = gap_mm - normal . (x - queried_at_mm) penetrates when > 0
+  double gap_mm = 0;
+  Eigen::Vector3d friction_force_N = Eigen::Vector3d::Zero();  ///< wall on rod in the last step
+};
+
+/// The mutable state of one instrument. Buffers are sized once by init_state to the rod's pool.
+struct RodState {
+  int n = 0;                     ///< active nodes, including the sheath and ghost nodes (>= 3)
+  double depth_mm = 0, roll_rad = 0;
+  Eigen::VectorXd q, q_prev, v, a;  ///< rod state (layout of rod_energy.h) and its rates; active head 4n - 1
+  Eigen::VectorXd q_old, v_old;     ///< the state and rate one step before q_prev (BDF2's history)
+  bool has_history = false;         ///< q_old, v_old hold a step (else BDF2 takes a backward Euler step)
+  RodFrames frames;
+  RodRest rest;
+  std::vector<double> node_s_mm;    ///< material arc length of each active node from the tip
+  std::vector<double> node_mass;    ///< lumped mass per node, N s^2 / mm (tonnes)
+  std::vector<double> angle_inertia;///< rotational inertia per edge about its axis, N mm s^2
+  std::vector<double> node_drag;    ///< fluid drag per node, N s / mm
+  std::vector<ContactSlot> slots;   ///< 2 per node: the node (2 i) and the midpoint of edge i (2 i + 1)
+  // outputs of the last step
+  double axial_force_N = 0, torque_Nmm = 0;
+  Eigen::Vector3d tip_mm = Eigen::Vector3d::Zero(), tip_direction = Eigen::Vector3d::Zero();
+  // work space (not part of the physical state)
+  BandedLdlt hessian{1, 0};
+  Eigen::VectorXd grad, dq, q_trial, q_hat;
+};
+
+/// Counters a session reads; `step` never throws, it counts.
+struct StepStats {
+  int newton_iterations = 0;       ///< last step, summed over rods
+  double residual_N = 0;           ///< last step: largest free generalised force left
+  int64_t unconverged_steps = 0;   ///< steps whose Newton loop ended above the tolerance
+  int64_t solver_failures = 0;     ///< steps that failed (degenerate rod) and were rolled back
+  int64_t rate_limited_steps = 0;  ///< steps where an input asked for more than the speed limits
+  int64_t pool_full_steps = 0;     ///< steps where insertion stopped at the node pool's end
+  int contacts = 0;                ///< last step
+  int wall_events = 0;             ///< last step: contacts above ContactOptions::event_force_N
+  double max_wall_force_N = 0;     ///< last step
+};
+
+struct SimState {
+  double time_s = 0;
+  int64_t steps = 0;
+  std::vector<RodState> rods;
+  std::vector<RodContact> contacts;  ///< the last step's, capacity preallocated; `contact_count` valid
+  int contact_count = 0;
+  StepStats stats;
+};
+
+enum class InitialShape { kRest, kStraight };
+
+/// A state for `model` with each rod inserted `depth_mm[r]` (> 0, at most the instrument's length
+/// less 1 mm) and rolled `roll_rad[r]`, lying from the sheath in its rest shape (or straight along
+/// the insertion direction). Allocates every buffer step needs. InputError("initial depth", ...)
+/// for a depth out of range or beyond the pool.
+SimState init_state(const InstrumentModel& model, const std::vector<double>& depth_mm,
+                    const std::vector<double>& roll_rad = {}, InitialShape shape = InitialShape::kRest);
+
+/// Lays rod r's inserted length along `path_mm` (LPS mm, a polyline starting at the sheath point,
+/// at least as long as the depth), untwisted and at rest: for scenes that start with an
+/// instrument already in place. InputError("path", ...) otherwise.
+void place_rod_along(const InstrumentModel& model, SimState& state, int r, const std::vector<Eigen::Vector3d>& path_mm);
+
+/// Advances `state` by model.solver.dt_s under `inputs` (one entry per rod): moves the proximal
+/// ends, inserts or removes nodes at the sheath, solves the implicit step with wall contact and
+/// friction (when vessel.has_lumen() and contact is enabled), and fills the outputs. Allocates
+/// nothing and never throws: a failed solve rolls the step back and is counted in stats.
+void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs& inputs, SimState& state);
+
+/// Positions of rod r's active nodes from the tip to the sheath (without the ghost), mm.
+std::vector<Eigen::Vector3d> rod_positions(const SimState& state, int r);
+
+/// Total mechanical energy of rod r (elastic + kinetic, N mm), for the energy tests.
+double rod_mechanical_energy(const InstrumentModel& model, const SimState& state, int r);
+
+}  // namespace vasculab

@@ -1,0 +1,58 @@
+// `vasculab verify physics` and `vasculab bench catheter` as a user runs them: JSON output checked
+// against the analytic answers, refusals with exit 2 naming the option.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "test_support.h"
+
+namespace vasculab {
+namespace {
+
+using vasculab::test::run_vasculab;
+
+TEST(CliVerifyPhysics, TorsionJsonMatchesTLOverGJ) {
+  const auto r = run_vasculab("verify physics --case torsion --length-mm 50 --gj 5 --torque-Nmm 0.2 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["case"], "torsion");
+  EXPECT_TRUE(j["settled"].get<bool>());
+  EXPECT_NEAR(j["values"]["twist_rad"].get<double>(), 0.2 * 50 / 5, 0.01 * 2.0);
+}
+
+TEST(CliVerifyPhysics, CantileverTextNamesItsQuantities) {
+  const auto r = run_vasculab("verify physics --case cantilever --length-mm 60 --ei 20 --tip-force-N 1e-5");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("tip_deflection_mm"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("at rest"), std::string::npos) << r.out;
+}
+
+TEST(CliVerifyPhysics, UnknownCasesAndForeignParametersAreRefused) {
+  auto r = run_vasculab("verify physics --case pendulum");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--case"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("cantilever"), std::string::npos) << r.err;
+  r = run_vasculab("verify physics --case capstan --ei 3");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--ei: does not apply to --case capstan"), std::string::npos) << r.err;
+  r = run_vasculab("verify physics --case cantilever --ei -1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--ei"), std::string::npos) << r.err;
+}
+
+TEST(CliBenchCatheter, ReportsItsFiguresAndRefusesCoaxialForNow) {
+  auto r = run_vasculab("bench catheter --nodes 32 --steps 20 --triangles 5000 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  for (const char* k : {"step_ms_median", "step_ms_p99", "nodes", "contacts_per_step", "surface_triangles"})
+    EXPECT_TRUE(j.contains(k)) << k;
+  EXPECT_GE(j["surface_triangles"].get<double>(), 5000);
+  EXPECT_GT(j["nodes"].get<double>(), 25);
+  EXPECT_EQ(j["solver_failures"].get<int>(), 0);
+  r = run_vasculab("bench catheter --coaxial");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--coaxial"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace vasculab

@@ -1,0 +1,369 @@
+// catheter.cpp: insertion and removal at the sheath, roll sign, friction against a flat wall
+// (mu N exactly, stick below the static limit), energy in undamped free motion, determinism and
+// exact save/restore, and refusals. The verification scenes are in verify_physics_test.cpp.
+#include "vasculab/simulator/catheter.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <cstring>
+
+#include "malloc_count.h"
+#include "vasculab/common/error.h"
+#include "vasculab/modeller/bundle.h"
+#include "vasculab/simulator/verify_physics.h"
+
+namespace vasculab {
+namespace {
+
+using Eigen::Vector3d;
+constexpr double kPi = 3.14159265358979323846;
+
+InstrumentModel free_model(const InstrumentSpec& spec, double element = 1.0) {
+  InstrumentModel m;
+  Sheath sh;
+  sh.point_mm = Vector3d(10, -20, 30);
+  sh.direction = Vector3d(1, 0, 0);
+  sh.bend_towards = Vector3d(0, 1, 0);
+  RodDiscretisation d;
+  d.tip_element_mm = element;
+  d.fine_length_mm = 120.0;
+  d.proximal_element_mm = 2.0 * element;
+  m.rods.push_back(make_rod_model(spec, sh, d));
+  m.contact.enabled = false;
+  return m;
+}
+
+// a half space: lumen where z > -1 (mm), on a 0.25 mm grid around the origin
+VesselModel floor_at_minus_one() {
+  ImageGeometry g;
+  g.size = {200, 40, 40};
+  g.spacing_mm = Vector3d::Constant(0.25);
+  g.origin_mm = Vector3d(-10, -5, -5);
+  Image<float> sdf(g, 0.f);
+  for (int64_t k = 0; k < g.size[2]; ++k)
+    for (int64_t j = 0; j < g.size[1]; ++j)
+      for (int64_t i = 0; i < g.size[0]; ++i) sdf.at(i, j, k) = float(-((g.origin_mm.z() + 0.25 * double(k)) + 1.0));
+  return vessel_model_from_sdf(sdf);
+}
+
+TEST(Catheter, InsertionAddsNodesAtTheSheathAndTheTipAdvancesByTheDepth) {
+  const InstrumentModel m = free_model(uniform_instrument(300, 20, 15));
+  SimState st = init_state(m, {5.0});
+  const int n0 = st.rods[0].n;
+  Inputs in;
+  in.instruments.resize(1);
+  in.instruments[0].depth_mode = InstrumentInput::Mode::kVelocity;
+  in.instruments[0].depth_speed_mm_per_s = 100.0;
+  for (int s = 0; s < 800; ++s) step(m, VesselModel(), in, st);  // 0.8 s: 80 mm more
+  const RodState& rs = st.rods[0];
+  EXPECT_NEAR(rs.depth_mm, 85.0, 1e-9);
+  // 60 mm at 1 mm, then 2 mm elements; the sheath and ghost nodes besides
+  EXPECT_GT(rs.n, n0 + 60);
+  EXPECT_EQ(rs.node_s_mm[rs.n - 2], rs.depth_mm);
+  for (int i = 0; i + 3 < rs.n; ++i) EXPECT_GT(rs.node_s_mm[i + 1], rs.node_s_mm[i]);
+  // a straight instrument stays on the insertion axis, its tip at the depth
+  const Vector3d tip_expected = m.rods[0].sheath.point_mm + 85.0 * Vector3d(1, 0, 0);
+  EXPECT_NEAR((rs.tip_mm - tip_expected).norm(), 0.0, 1e-3);
+  EXPECT_NEAR(rs.tip_direction.dot(Vector3d(1, 0, 0)), 1.0, 1e-9);
+  // pulled back: the nodes leave again
+  in.instruments[0].depth_speed_mm_per_s = -100.0;
+  for (int s = 0; s < 700; ++s) step(m, VesselModel(), in, st);
+  EXPECT_NEAR(st.rods[0].depth_mm, 15.0, 1e-9);
+  EXPECT_LT(st.rods[0].n, n0 + 15);
+  EXPECT_NEAR((st.rods[0].tip_mm - (m.rods[0].sheath.point_mm + 15.0 * Vector3d(1, 0, 0))).norm(), 0.0, 1e-3);
+  EXPECT_EQ(st.stats.solver_failures, 0);
+}
+
+TEST(Catheter, PositiveRollTurnsTheBentTipClockwiseSeenFromTheOperator) {
+  // an angled tip bends towards +y at roll 0; seen by the operator looking along +x, a clockwise
+  // (right-handed about +x) quarter turn takes +y to +z
+  const InstrumentModel m = free_model(uniform_instrument(300, 5, 4, 0.9, 2e-3, 1e-6, "none", 60.0, 10.0));
+  SimState st = init_state(m, {40.0});
+  Inputs in;
+  in.instruments.resize(1);
+  in.instruments[0].depth_mm = 40.0;
+  for (int s = 0; s < 50; ++s) step(m, VesselModel(), in, st);
+  const Vector3d off0 = st.rods[0].tip_mm - m.rods[0].sheath.point_mm;
+  // the 60 degree arc over the distal 10 mm puts the tip R (1 - cos 60) to the side
+  const double R = 10.0 / (kPi / 3.0);
+  EXPECT_NEAR(off0.y(), R * (1.0 - std::cos(kPi / 3.0)), 0.05);
+  EXPECT_NEAR(off0.z(), 0.0, 1e-6);
+  in.instruments[0].roll_rad = kPi / 2;
+  for (int s = 0; s < 400; ++s) step(m, VesselModel(), in, st);
+  const Vector3d off1 = st.rods[0].tip_mm - m.rods[0].sheath.point_mm;
+  EXPECT_NEAR(off1.y(), 0.0, 0.05 * off0.y());
+  EXPECT_NEAR(off1.z(), off0.y(), 0.05 * off0.y());
+  EXPECT_NEAR(st.rods[0].roll_rad, kPi / 2, 1e-12);
+}
+
+TEST(Catheter, SlidingOnAFlatWallCostsMuTimesTheNormalForceAndBelowTheStaticLimitItSticks) {
+  const VesselModel floor = floor_at_minus_one();
+  InstrumentModel m;
+  Sheath sh;
+  sh.direction = Vector3d(1, 0, 0);
+  sh.bend_towards = Vector3d(0, 1, 0);
+  RodDiscretisation d;
+  d.fine_length_mm = 100;
+  m.rods.push_back(make_rod_model(uniform_instrument(100, 2.0, 2.0, 0.5, 1e-3, 1e-6, "ptfe"), sh, d));
+  const int ptfe = static_cast<int>(Coating::kPtfe);
+  m.contact.mu_static[ptfe] = 0.3;
+  m.contact.mu_kinetic[ptfe] = 0.2;
+  m.solver.quasi_static = true;
+  m.solver.max_newton_iterations = 20;
+  m.solver.force_tolerance_N = 1e-8;
+  SimState st = init_state(m, {20.0});
+  Inputs in;
+  in.instruments.resize(1);
+  in.instruments[0].depth_mm = 20.0;
+  in.instruments[0].tip_force_N = Vector3d(0, 0, -0.1);  // presses the tip on the floor
+  for (int s = 0; s < 100; ++s) step(m, floor, in, st);
+  ASSERT_GE(st.contact_count, 1);
+  EXPECT_NEAR(st.rods[0].tip_mm.z(), -1.0 + 0.25, 1e-3);  // resting on the floor (radius 0.25)
+  // sliding both ways: the proximal force is mu_k times the wall's normal force, and resists
+  in.instruments[0].depth_mode = InstrumentInput::Mode::kVelocity;
+  for (double v : {-20.0, 20.0}) {
+    in.instruments[0].depth_speed_mm_per_s = v;
+    for (int s = 0; s < 200; ++s) step(m, floor, in, st);
+    double normal = 0.0, friction_x = 0.0;
+    for (int c = 0; c < st.contact_count; ++c) {
+      normal += st.contacts[c].normal_force_N;
+      friction_x += st.contacts[c].friction_force_N.x();
+      EXPECT_TRUE(st.contacts[c].sliding);
+    }
+    EXPECT_NEAR(normal, 0.1, 0.005);
+    EXPECT_NEAR(st.rods[0].axial_force_N, std::copysign(0.2 * normal, v), 1e-3 * normal);
+    EXPECT_NEAR(friction_x, -std::copysign(0.2 * normal, v), 1e-3 * normal);
+  }
+  // stopped, then pushed sideways below the static limit: the contacts stick where they are
+  in.instruments[0].depth_speed_mm_per_s = 0.0;
+  for (int s = 0; s < 20; ++s) step(m, floor, in, st);
+  std::vector<Vector3d> before;
+  for (int c = 0; c < st.contact_count; ++c) before.push_back(st.contacts[c].point_mm);
+  // with the 0.02 N axial friction it was left holding: |(0.02, 0.015)| = 0.025 < 0.3 * 0.1
+  in.instruments[0].tip_force_N = Vector3d(0, 0.015, -0.1);
+  for (int s = 0; s < 50; ++s) step(m, floor, in, st);
+  ASSERT_EQ(static_cast<size_t>(st.contact_count), before.size());
+  for (int c = 0; c < st.contact_count; ++c) {
+    EXPECT_FALSE(st.contacts[c].sliding);
+    EXPECT_LT((st.contacts[c].point_mm - before[c]).norm(), 1e-3);
+  }
+  // above it (and above 0.2 * 0.1 kinetic), the contacts slide away sideways
+  // (until the rod's own bending takes the load and it sticks again)
+  in.instruments[0].tip_force_N = Vector3d(0, 0.05, -0.1);
+  bool any_sliding = false;
+  for (int s = 0; s < 50; ++s) {
+    step(m, floor, in, st);
+    for (int c = 0; c < st.contact_count; ++c) any_sliding |= st.contacts[c].sliding;
+  }
+  EXPECT_TRUE(any_sliding);
+  EXPECT_GT(st.rods[0].tip_mm.y() - before[0].y(), 0.5);
+}
+
+TEST(Catheter, UndampedFreeMotionKeepsItsEnergy) {
+  // a cantilever bent by a tip load, released: trapezoidal steps, no drag
+  InstrumentModel m = free_model(uniform_instrument(300, 10.0, 8.0, 0.9, 0.01, 0.0), 1.0);
+  m.solver.integrator = Integrator::kBdf2;
+  m.solver.damping = false;
+  m.solver.max_newton_iterations = 20;
+  m.solver.force_tolerance_N = 1e-8;
+  SimState st = init_state(m, {100.0});
+  Inputs in;
+  in.instruments.resize(1);
+  in.instruments[0].depth_mm = 100.0;
+  in.instruments[0].tip_force_N = Vector3d(0, 0.001, 0);
+  InstrumentModel qs = m;
+  qs.solver.quasi_static = true;
+  for (int s = 0; s < 10; ++s) step(qs, VesselModel(), in, st);
+  in.instruments[0].tip_force_N.setZero();
+  const double e0 = rod_mechanical_energy(m, st, 0);
+  ASSERT_GT(e0, 1e-4);
+  double worst = 0.0, last = 0.0;
+  for (int s = 0; s < 10000; ++s) {  // 10 s
+    step(m, VesselModel(), in, st);
+    last = rod_mechanical_energy(m, st, 0);
+    worst = std::max(worst, std::abs(last - e0) / e0);
+  }
+  EXPECT_LT(worst, 0.01) << "energy drift over 10 s";
+  EXPECT_LE(last, e0 * 1.01);
+  EXPECT_EQ(st.stats.solver_failures, 0);
+}
+
+TEST(Catheter, SameInputsGiveBitIdenticalStatesAndACopyRestoresExactly) {
+  const VesselModel floor = floor_at_minus_one();
+  InstrumentModel m;
+  Sheath sh;
+  sh.direction = Vector3d(1, 0, -0.1);
+  sh.bend_towards = Vector3d(0, 1, 0);
+  m.rods.push_back(make_rod_model(uniform_instrument(300, 5, 4, 0.9, 2e-3, 1e-6, "hydrophilic", 45.0, 6.0), sh, {}));
+  auto run = [&](SimState& st, int from, int to, unsigned seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    for (int s = 0; s < from; ++s) u(rng), u(rng);
+    Inputs in;
+    in.instruments.resize(1);
+    in.instruments[0].depth_mode = InstrumentInput::Mode::kVelocity;
+    in.instruments[0].roll_mode = InstrumentInput::Mode::kVelocity;
+    for (int s = from; s < to; ++s) {
+      in.instruments[0].depth_speed_mm_per_s = 30.0 * u(rng) + 10.0;
+      in.instruments[0].roll_speed_rad_per_s = 5.0 * u(rng);
+      step(m, floor, in, st);
+    }
+  };
+  SimState a = init_state(m, {10.0}), b = init_state(m, {10.0});
+  run(a, 0, 300, 42);
+  const SimState saved = a;
+  run(a, 300, 600, 42);
+  run(b, 0, 600, 42);
+  const int size = 4 * a.rods[0].n - 1;
+  ASSERT_EQ(a.rods[0].n, b.rods[0].n);
+  EXPECT_EQ(0, std::memcmp(a.rods[0].q.data(), b.rods[0].q.data(), sizeof(double) * size));
+  EXPECT_GT(a.stats.contacts + a.stats.max_wall_force_N, -1.0);
+  SimState c = saved;
+  run(c, 300, 600, 42);
+  EXPECT_EQ(0, std::memcmp(a.rods[0].q.data(), c.rods[0].q.data(), sizeof(double) * size));
+  EXPECT_EQ(a.rods[0].axial_force_N, c.rods[0].axial_force_N);
+}
+
+// a closed straight tube (a capsule from x = -10 to x = 60, radius 2.5 mm) on a 0.25 mm grid
+VesselModel blind_tube() {
+  ImageGeometry g;
+  g.size = {320, 32, 32};
+  g.spacing_mm = Vector3d::Constant(0.25);
+  g.origin_mm = Vector3d(-14, -3.875, -3.875);
+  Image<float> sdf(g, 0.f);
+  for (int64_t k = 0; k < g.size[2]; ++k)
+    for (int64_t j = 0; j < g.size[1]; ++j)
+      for (int64_t i = 0; i < g.size[0]; ++i) {
+        const Vector3d p = g.origin_mm + 0.25 * Vector3d(double(i), double(j), double(k));
+        const Vector3d a(std::clamp(p.x(), -10.0, 60.0), 0, 0);
+        sdf.at(i, j, k) = float((p - a).norm() - 2.5);
+      }
+  return vessel_model_from_sdf(sdf);
+}
+
+TEST(Catheter, AStiffShaftWithA10000TimesSofterTipPushedIntoABlindEndStaysStableAndInside) {
+  const std::string json = R"({"format": "vasculab-instrument", "format_version": 1, "id": "two-stiffness",
+    "name": "soft tip, stiff shaft", "kind": "guidewire", "total_length_mm": 400,
+    "sections": [
+      {"length_mm": 20, "ei_Nmm2": 0.02, "gj_Nmm2": 0.015, "mass_per_length_g_per_mm": 0.002, "internal_damping_s": 0,
+       "fluid_drag_Ns_per_mm2": 1e-8, "outer_diameter_mm": 0.9, "inner_diameter_mm": 0, "radio_opaque": true, "coating": "none"},
+      {"length_mm": 380, "ei_Nmm2": 200, "gj_Nmm2": 150, "mass_per_length_g_per_mm": 0.002, "internal_damping_s": 0,
+       "fluid_drag_Ns_per_mm2": 1e-8, "outer_diameter_mm": 0.9, "inner_diameter_mm": 0, "radio_opaque": true, "coating": "none"}],
+    "rest_shape": {"kind": "straight"}, "marker_bands": [], "axial": {"model": "inextensible"}, "source_notes": "test"})";
+  const InstrumentSpec spec = parse_instrument(json, "two-stiffness");
+  const VesselModel tube = blind_tube();
+  InstrumentModel m;
+  Sheath sh;
+  sh.point_mm = Vector3d(0, 0.3, 0);
+  sh.direction = Vector3d(1, -0.01, 0.005);  // a little off the axis, as a real sheath is
+  sh.bend_towards = Vector3d(0, 1, 0);
+  m.rods.push_back(make_rod_model(spec, sh, {}));
+  SimState st = init_state(m, {30.0});
+  Inputs in;
+  in.instruments.resize(1);
+  in.instruments[0].depth_mode = InstrumentInput::Mode::kVelocity;
+  in.instruments[0].depth_speed_mm_per_s = 50.0;
+  double worst_outside = -1e9, largest_push = 0.0;
+  for (int s = 0; s < 1400; ++s) {  // 30 mm to the end, then 40 mm more against it
+    step(m, tube, in, st);
+    const RodState& rs = st.rods[0];
+    for (int i = 0; i + 2 < rs.n; ++i) worst_outside = std::max(worst_outside, tube.sdf_mm(rs.q.segment<3>(4 * i)));
+    largest_push = std::max(largest_push, rs.axial_force_N);
+  }
+  EXPECT_EQ(st.stats.solver_failures, 0);
+  EXPECT_LE(worst_outside, 0.2) << "a node left the lumen by " << worst_outside << " mm";
+  std::printf("blind end: deepest node %.3f mm beyond the wall, largest push %.3f N, wall force %.3f N\n", worst_outside, largest_push,
+              st.stats.max_wall_force_N);
+  // the tip folds against the end and the stiff shaft buckles: the wire resists being pushed
+  EXPECT_GT(largest_push, 0.05);
+  EXPECT_GT(st.stats.max_wall_force_N, 0.0);
+  EXPECT_LT((st.rods[0].tip_mm - Vector3d(60, 0, 0)).norm(), 60.0);
+}
+
+TEST(Catheter, StepAllocatesNothingWhileInsertingRollingAndTouchingTheWall) {
+  if (!test::malloc_counting_available()) GTEST_SKIP() << "allocations are not counted under a sanitizer";
+  const VesselModel floor = floor_at_minus_one();
+  InstrumentModel m;
+  Sheath sh;
+  sh.direction = Vector3d(1, 0, -0.08);
+  sh.bend_towards = Vector3d(0, 1, 0);
+  m.rods.push_back(make_rod_model(uniform_instrument(300, 5, 4, 0.9, 2e-3, 1e-6, "hydrophilic", 45.0, 6.0), sh, {}));
+  SimState st = init_state(m, {10.0});
+  Inputs in;
+  in.instruments.resize(1);
+  in.instruments[0].depth_mode = InstrumentInput::Mode::kVelocity;
+  in.instruments[0].roll_mode = InstrumentInput::Mode::kVelocity;
+  in.instruments[0].depth_speed_mm_per_s = 40.0;
+  in.instruments[0].roll_speed_rad_per_s = 2.0;
+  const int n0 = st.rods[0].n;
+  test::start_counting_mallocs();
+  for (int s = 0; s < 400; ++s) {
+    if (s == 300) in.instruments[0].depth_speed_mm_per_s = -40.0;  // and nodes leave again
+    step(m, floor, in, st);
+  }
+  const long allocations = test::stop_counting_mallocs();
+  EXPECT_EQ(allocations, 0);
+  EXPECT_GT(st.rods[0].n, n0 + 5);   // nodes were added from the pool
+  EXPECT_GT(st.stats.max_wall_force_N + st.contact_count, 0.0);
+}
+
+TEST(Catheter, BadModelsAndStatesAreRefusedByName) {
+  const InstrumentSpec spec = uniform_instrument(300, 5, 4);
+  Sheath sh;
+  auto message = [](auto&& f) {
+    try {
+      f();
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  RodDiscretisation d;
+  d.tip_element_mm = 0.0;
+  EXPECT_NE(message([&] { make_rod_model(spec, sh, d); }).find("tip_element_mm"), std::string::npos);
+  sh.direction = Vector3d::Zero();
+  EXPECT_NE(message([&] { make_rod_model(spec, sh, {}); }).find("direction"), std::string::npos);
+  sh.direction = Vector3d(0, 0, 1);
+  sh.bend_towards = Vector3d(0, 0, 2);
+  EXPECT_NE(message([&] { make_rod_model(spec, sh, {}); }).find("bend_towards"), std::string::npos);
+  sh.bend_towards = Vector3d(1, 0, 0);
+  InstrumentModel m;
+  m.rods.push_back(make_rod_model(spec, sh, {}));
+  EXPECT_NE(message([&] { init_state(m, {400.0}); }).find("out of range"), std::string::npos);
+  EXPECT_NE(message([&] { init_state(m, {10.0, 20.0}); }).find("one each"), std::string::npos);
+  m.solver.dt_s = 0.5;
+  EXPECT_NE(message([&] { init_state(m, {10.0}); }).find("dt_s"), std::string::npos);
+  m.solver.dt_s = 1e-3;
+  m.contact.mu_static[0] = 0.01;  // below kinetic
+  EXPECT_NE(message([&] { init_state(m, {10.0}); }).find("mu_static"), std::string::npos);
+  m.contact = ContactOptions{};
+  SimState st = init_state(m, {10.0});
+  EXPECT_NE(message([&] { place_rod_along(m, st, 0, {Vector3d(5, 5, 5), Vector3d(5, 5, 50)}); }).find("sheath"), std::string::npos);
+  EXPECT_NE(message([&] { place_rod_along(m, st, 0, {Vector3d::Zero(), Vector3d(0, 0, 3)}); }).find("long"), std::string::npos);
+}
+
+TEST(Catheter, NonFiniteInputsAreCountedAndIgnored) {
+  const InstrumentModel m = free_model(uniform_instrument(300, 20, 15));
+  SimState st = init_state(m, {20.0});
+  Inputs in;
+  in.instruments.resize(1);
+  in.instruments[0].depth_mm = std::nan("");
+  in.instruments[0].roll_rad = INFINITY;
+  step(m, VesselModel(), in, st);
+  EXPECT_EQ(st.rods[0].depth_mm, 20.0);
+  EXPECT_EQ(st.rods[0].roll_rad, 0.0);
+  EXPECT_EQ(st.stats.rate_limited_steps, 1);
+  // a jump in the target is followed at the speed limit
+  in.instruments[0].depth_mm = 120.0;
+  in.instruments[0].roll_rad = 0.0;
+  step(m, VesselModel(), in, st);
+  EXPECT_NEAR(st.rods[0].depth_mm, 20.0 + m.solver.max_insertion_speed_mm_per_s * m.solver.dt_s, 1e-12);
+  EXPECT_EQ(st.stats.rate_limited_steps, 2);
+}
+
+}  // namespace
+}  // namespace vasculab

@@ -141,11 +141,25 @@ void insert_node(const RodModel& m, RodState& rs) {
   const int n = rs.n, k = n - 2;  // new node index; the sheath moves to k + 1
   const double s_new = m.grid_s_mm[k], s_last = rs.node_s_mm[k - 1], s_sheath = rs.node_s_mm[k];
   const double f = (s_new - s_last) / (s_sheath - s_last);
+  const Vector3d to_ghost = -insertion_direction(m);
   for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.a, &rs.q_old, &rs.v_old}) {
     shift_tail(*v, n, k, 1);
-    // node k: lerp of node k-1 and the (moved) sheath; edge k's angle: that of edge k-1
+    // node k: on the cubic Hermite curve from node k-1 (along its incoming edge) to the moved
+    // sheath (along the clamp's direction), so the curvature near the clamp does not jump when
+    // the edge is split; rates by linear interpolation. Edge k's angle: that of edge k-1.
     const Vector3d xa = v->segment<3>(4 * (k - 1)), xb = v->segment<3>(4 * (k + 1));
-    v->segment<3>(4 * k) = xa + f * (xb - xa);
+    const bool positions = v == &rs.q || v == &rs.q_prev || v == &rs.q_old;
+    Vector3d p = xa + f * (xb - xa);
+    if (positions && k >= 2) {
+      const double L = (xb - xa).norm();
+      const Vector3d ea = xa - v->segment<3>(4 * (k - 2));
+      if (L > 0.0 && ea.norm() > 0.0) {
+        const Vector3d ta = ea.normalized();
+        const double u = f, u2 = u * u, u3 = u2 * u;
+        p = (2 * u3 - 3 * u2 + 1) * xa + (u3 - 2 * u2 + u) * L * ta + (-2 * u3 + 3 * u2) * xb + (u3 - u2) * L * to_ghost;
+      }
+    }
+    v->segment<3>(4 * k) = p;
     (*v)[4 * k + 3] = (*v)[4 * (k - 1) + 3];
   }
   insert_at(rs.node_s_mm, k, s_new);

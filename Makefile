@@ -65,7 +65,9 @@ tsan:
 bench: build
 	$(BUILD)/bin/vasculab_bench
 
+# the 10-minute random-input soak of a guidewire in the phantom, then any test labelled soak
 soak: build
+	VASCULAB_SOAK_SECONDS=600 $(BUILD)/bin/simulator_tests --gtest_filter='Navigation.RandomInputSoak*'
 	cd $(BUILD) && ctest --output-on-failure -L soak
 
 clean:

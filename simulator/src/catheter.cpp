@@ -604,13 +604,14 @@ bool solve_rod(const InstrumentModel& model, const StepContext& cx, RodState& rs
   double residual = std::numeric_limits<double>::infinity();
   int it = 0;
   for (;; ++it) {
-    rs.hessian.set_zero();
-    const double phi = potential(cx, rs, rs.q, &rs.grad, it < so.max_newton_iterations ? &rs.hessian : nullptr);
+    // the gradient first: the Hessian (several times its cost) only when another step follows
+    const double phi = potential(cx, rs, rs.q, &rs.grad, nullptr);
     residual = rs.grad.head(nfree).cwiseAbs().maxCoeff();
     if (!std::isfinite(phi) || !std::isfinite(residual)) return false;
     // at least one Newton step every step: a residual under the tolerance still acts, so a slow
     // drift (a rod turning in free space) is never frozen by the stopping rule
     if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
+    potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
     // an indefinite Hessian (a compressed or pre-curved rod far from rest) gets a growing
     // diagonal shift until it factorises without raised pivots (Levenberg-Marquardt)
     double max_diag = 0.0;

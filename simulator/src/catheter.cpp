@@ -603,6 +603,9 @@ bool solve_rod(const InstrumentModel& model, const StepContext& cx, RodState& rs
   set_fixed(*cx.m, rs, rs.q);
   double residual = std::numeric_limits<double>::infinity();
   int it = 0;
+  // after a full Newton step the next iteration reuses the factorisation (a chord step: no
+  // assembly, no factorisation); a chord step the line search rejects is retried with a fresh one
+  bool reuse_factorisation = false;
   for (;; ++it) {
     // the gradient first: the Hessian (several times its cost) only when another step follows
     const double phi = potential(cx, rs, rs.q, &rs.grad, nullptr);
@@ -611,16 +614,18 @@ bool solve_rod(const InstrumentModel& model, const StepContext& cx, RodState& rs
     // at least one Newton step every step: a residual under the tolerance still acts, so a slow
     // drift (a rod turning in free space) is never frozen by the stopping rule
     if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
-    potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
-    // an indefinite Hessian (a compressed or pre-curved rod far from rest) gets a growing
-    // diagonal shift until it factorises without raised pivots (Levenberg-Marquardt)
-    double max_diag = 0.0;
-    for (int t = 0; t < nfree; ++t) max_diag = std::max(max_diag, rs.hessian.get(t, t));
-    double shift = 0.0;
-    for (int attempt = 0; rs.hessian.factorize(1e-10) > 0 && attempt < 8; ++attempt) {
-      shift = shift == 0.0 ? 1e-8 * max_diag : shift * 10.0;
+    if (!reuse_factorisation) {
       potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
-      for (int t = 0; t < nfree; ++t) rs.hessian.add(t, t, shift);
+      // an indefinite Hessian (a compressed or pre-curved rod far from rest) gets a growing
+      // diagonal shift until it factorises without raised pivots (Levenberg-Marquardt)
+      double max_diag = 0.0;
+      for (int t = 0; t < nfree; ++t) max_diag = std::max(max_diag, rs.hessian.get(t, t));
+      double shift = 0.0;
+      for (int attempt = 0; rs.hessian.factorize(1e-10) > 0 && attempt < 8; ++attempt) {
+        shift = shift == 0.0 ? 1e-8 * max_diag : shift * 10.0;
+        potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
+        for (int t = 0; t < nfree; ++t) rs.hessian.add(t, t, shift);
+      }
     }
     rs.dq.head(size) = -rs.grad.head(size);
     rs.dq.segment(nfree, size - nfree).setZero();
@@ -642,9 +647,14 @@ bool solve_rod(const InstrumentModel& model, const StepContext& cx, RodState& rs
         break;
       }
     }
-    if (!accepted) break;
+    if (!accepted) {
+      if (!reuse_factorisation) break;
+      reuse_factorisation = false;  // the old matrix misled: assemble a fresh one and retry
+      continue;
+    }
     rs.q.head(size) = rs.q_trial.head(size);
     if (cx.walls) requery_moved(cx, rs);
+    reuse_factorisation = so.reuse_factorisation && alpha == 1.0 && !reuse_factorisation;
   }
   stats.newton_iterations += it;
   stats.residual_N = std::max(stats.residual_N, residual);

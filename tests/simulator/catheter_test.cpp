@@ -167,6 +167,7 @@ TEST(Catheter, UndampedFreeMotionKeepsItsEnergy) {
   // a cantilever bent by a tip load, released: trapezoidal steps, no drag
   InstrumentModel m = free_model(uniform_instrument(300, 10.0, 8.0, 0.9, 0.01, 0.0), 1.0);
   m.solver.integrator = Integrator::kBdf2;
+  m.solver.reuse_factorisation = false;  // full Newton steps: the test is of the integrator
   m.solver.damping = false;
   m.solver.max_newton_iterations = 20;
   m.solver.force_tolerance_N = 1e-8;

@@ -74,6 +74,8 @@ struct SolverOptions {
   /// the rod's exact Hessian (indefinite away from rest: shifted until it factorises) instead of
   /// its positive semi-definite Gauss-Newton part (rod_hessian.h)
   bool exact_hessian = true;
+  /// after a full Newton step, take the next one with the same factorised matrix (a chord step)
+  bool reuse_factorisation = true;
   double max_insertion_speed_mm_per_s = 1000.0;  ///< inputs asking for more are rate-limited (flagged)
   double max_roll_speed_rad_per_s = 60.0;
 };

@@ -27,6 +27,17 @@ void require(bool ok, const char* option, const std::string& detail) {
   if (!ok) throw InputError(option, detail);
 }
 
+// the elements a clamped rod of `length_mm` is cut into: `elements`, or one per mm when 0;
+// 2 to 2000, each at most 5 mm (InputError naming --elements otherwise)
+int element_count(double length_mm, int elements) {
+  require(elements == 0 || (elements >= 2 && elements <= 2000), "--elements",
+          std::to_string(elements) + ": accepted 2 to 2000 (0: one per mm)");
+  const int count = elements > 0 ? elements : std::max(2, static_cast<int>(std::lround(length_mm)));
+  const double h = length_mm / count;
+  require(h <= 5.0, "--elements", std::to_string(count) + " elements of " + num(h) + " mm: at most 5 mm each");
+  return count;
+}
+
 // steps until the tip and the proximal force stop changing (3 steps in a row) or max_steps
 int run_to_rest(const InstrumentModel& model, const VesselModel& vessel, const Inputs& in, SimState& st, int max_steps,
                 bool& settled, double tol_mm = 1e-9) {
@@ -100,11 +111,8 @@ VerifyResult verify_cantilever(const CantileverCase& c) {
   require(c.length_mm > 2.0 && c.length_mm <= 2000.0, "--length-mm", num(c.length_mm) + ": accepted (2, 2000] mm");
   require(c.ei_Nmm2 > 0.0, "--ei", num(c.ei_Nmm2) + ": accepted > 0 N mm^2");
   require(std::isfinite(c.tip_force_N), "--tip-force-N", "must be finite");
-  require(c.elements == 0 || (c.elements >= 2 && c.elements <= 2000), "--elements",
-          std::to_string(c.elements) + ": accepted 2 to 2000 (0: one per mm)");
-  const int elements = c.elements > 0 ? c.elements : std::max(2, static_cast<int>(std::lround(c.length_mm)));
+  const int elements = element_count(c.length_mm, c.elements);
   const double h = c.length_mm / elements;
-  require(h <= 5.0, "--elements", std::to_string(elements) + " elements of " + num(h) + " mm: at most 5 mm each");
   const InstrumentModel model = free_space_model(uniform_instrument(c.length_mm + 20.0, c.ei_Nmm2, c.ei_Nmm2), h, c.length_mm);
   SimState st = init_state(model, {c.length_mm}, {}, InitialShape::kStraight);
   Inputs in;
@@ -126,9 +134,8 @@ VerifyResult verify_torsion(const TorsionCase& c) {
   require(c.length_mm > 2.0 && c.length_mm <= 2000.0, "--length-mm", num(c.length_mm) + ": accepted (2, 2000] mm");
   require(c.gj_Nmm2 > 0.0, "--gj", num(c.gj_Nmm2) + ": accepted > 0 N mm^2");
   require(std::isfinite(c.torque_Nmm), "--torque-Nmm", "must be finite");
-  const int elements = c.elements > 0 ? c.elements : std::max(2, static_cast<int>(std::lround(c.length_mm)));
+  const int elements = element_count(c.length_mm, c.elements);
   const double h = c.length_mm / elements;
-  require(h <= 5.0, "--elements", std::to_string(elements) + " elements of " + num(h) + " mm: at most 5 mm each");
   const InstrumentModel model = free_space_model(uniform_instrument(c.length_mm + 20.0, c.gj_Nmm2, c.gj_Nmm2), h, c.length_mm);
   SimState st = init_state(model, {c.length_mm}, {}, InitialShape::kStraight);
   Inputs in;

@@ -129,6 +129,14 @@ TEST(VerifyPhysics, BadParametersNameTheOption) {
   TipRestCase t;
   t.shape = "spiral";
   EXPECT_THROW(verify_tip_rest(t), InputError);
+  TorsionCase tc;
+  tc.elements = 1;  // the same element rule as the cantilever
+  try {
+    verify_torsion(tc);
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--elements"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

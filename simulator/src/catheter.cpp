@@ -142,7 +142,7 @@ void insert_node(const RodModel& m, RodState& rs) {
   const double s_new = m.grid_s_mm[k], s_last = rs.node_s_mm[k - 1], s_sheath = rs.node_s_mm[k];
   const double f = (s_new - s_last) / (s_sheath - s_last);
   const Vector3d to_ghost = -insertion_direction(m);
-  for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.a, &rs.q_old, &rs.v_old}) {
+  for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.q_old, &rs.v_old}) {
     shift_tail(*v, n, k, 1);
     // node k: on the cubic Hermite curve from node k-1 (along its incoming edge) to the moved
     // sheath (along the clamp's direction), so the curvature near the clamp does not jump when
@@ -183,7 +183,7 @@ void remove_node(const RodModel& m, RodState& rs) {
   const int n = rs.n, k = n - 3;
   const double removed_twist = rs.frames.twist[k - 1];
   // edge k-1 keeps its angle and now reaches the sheath; the sheath, ghost angle and ghost move down
-  for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.a, &rs.q_old, &rs.v_old}) shift_tail(*v, n, k + 1, -1);
+  for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.q_old, &rs.v_old}) shift_tail(*v, n, k + 1, -1);
   erase_at(rs.node_s_mm, k);
   erase_at(rs.frames.tangent, k);
   erase_at(rs.frames.d1, k);
@@ -377,8 +377,6 @@ double potential(const StepContext& cx, RodState& rs, const Eigen::VectorXd& q, 
 double inertia_factor(Integrator integrator, bool has_history) {
   switch (integrator) {
     case Integrator::kBackwardEuler: return 1.0;
-    case Integrator::kTrapezoidal:
-    case Integrator::kMidpoint: return 4.0;
     case Integrator::kBdf2: return has_history ? 9.0 / 4.0 : 1.0;
   }
   return 1.0;
@@ -589,17 +587,11 @@ bool solve_rod(const InstrumentModel& model, const StepContext& cx, RodState& rs
   const int n = rs.n, size = 4 * n - 1, nfree = free_count(rs);
   const double h = so.dt_s;
   // the inertial prediction
-  const bool trap = !so.quasi_static && so.integrator == Integrator::kTrapezoidal;
-  const bool mid = !so.quasi_static && so.integrator == Integrator::kMidpoint;
-  // implicit midpoint solves for the midpoint y = (q_n + q_n+1)/2: inertia about q_n + h v_n / 2
+  // the inertial prediction: backward Euler q_n + h v_n; BDF2 from the two previous states
   const bool bdf2 = !so.quasi_static && so.integrator == Integrator::kBdf2 && rs.has_history;
-  if (bdf2) {
-    for (int t = 0; t < size; ++t)
-      rs.q_hat[t] = (4.0 * rs.q_prev[t] - rs.q_old[t]) / 3.0 + (2.0 * h / 9.0) * (4.0 * rs.v[t] - rs.v_old[t]);
-  } else {
-    for (int t = 0; t < size; ++t)
-      rs.q_hat[t] = rs.q_prev[t] + (mid ? 0.5 : 1.0) * h * rs.v[t] + (trap ? 0.25 * h * h * rs.a[t] : 0.0);
-  }
+  for (int t = 0; t < size; ++t)
+    rs.q_hat[t] = bdf2 ? (4.0 * rs.q_prev[t] - rs.q_old[t]) / 3.0 + (2.0 * h / 9.0) * (4.0 * rs.v[t] - rs.v_old[t])
+                       : rs.q_prev[t] + h * rs.v[t];
   set_fixed(*cx.m, rs, rs.q);
   double residual = std::numeric_limits<double>::infinity();
   int it = 0;
@@ -667,32 +659,12 @@ bool solve_rod(const InstrumentModel& model, const StepContext& cx, RodState& rs
       rs.v_old[t] = rs.v[t];
       rs.q_old[t] = rs.q_prev[t];
       rs.v[t] = so.quasi_static ? 0.0 : v_new;
-      rs.a[t] = 0.0;
     }
     rs.has_history = !so.quasi_static;
-  } else if (so.quasi_static) {
-    for (int t = 0; t < size; ++t) rs.v[t] = rs.a[t] = 0.0;
-  } else if (mid) {
-    for (int t = 0; t < nfree; ++t) {
-      const double v_mid = 2.0 * (rs.q[t] - rs.q_prev[t]) / h;
-      rs.q[t] = 2.0 * rs.q[t] - rs.q_prev[t];
-      rs.v[t] = 2.0 * v_mid - rs.v[t];
-      rs.a[t] = 0.0;
-    }
-  } else if (trap) {
-    const double wa = 4.0 / (h * h);
-    for (int t = 0; t < size; ++t) {
-      const double a_new = (rs.q[t] - rs.q_hat[t]) * wa;
-      rs.v[t] += 0.5 * h * (rs.a[t] + a_new);
-      rs.a[t] = a_new;
-    }
   } else {
-    for (int t = 0; t < size; ++t) {
-      rs.v[t] = (rs.q[t] - rs.q_prev[t]) / h;
-      rs.a[t] = 0.0;
-    }
+    for (int t = 0; t < size; ++t) rs.v[t] = so.quasi_static ? 0.0 : (rs.q[t] - rs.q_prev[t]) / h;
   }
-  for (int t = nfree; t < size; ++t) rs.v[t] = rs.a[t] = 0.0;
+  for (int t = nfree; t < size; ++t) rs.v[t] = 0.0;
   // the clamp's reaction: what the operator pushes and twists against
   const Vector3d d0 = insertion_direction(*cx.m);
   rs.axial_force_N = (rs.grad.segment<3>(4 * (n - 2)) + rs.grad.segment<3>(4 * (n - 1))).dot(d0);
@@ -721,7 +693,7 @@ void set_positions(const RodModel& m, RodState& rs, const std::vector<Vector3d>&
   const int size = 4 * n - 1;
   rs.q_prev.head(size) = rs.q.head(size);
   rs.v.head(size).setZero();
-  rs.a.head(size).setZero();
+  rs.has_history = false;
   for (ContactSlot& sl : rs.slots) sl = ContactSlot{};
 }
 
@@ -849,7 +821,7 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
                                             " nodes; the pool holds " + std::to_string(cap));
     rs.n = count + 2;
     const size_t qcap = static_cast<size_t>(4 * cap - 1);
-    for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.a, &rs.q_old, &rs.v_old, &rs.grad, &rs.dq, &rs.q_trial, &rs.q_hat})
+    for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.q_old, &rs.v_old, &rs.grad, &rs.dq, &rs.q_trial, &rs.q_hat})
       v->setZero(qcap);
     rs.node_s_mm.reserve(cap);
     rs.node_s_mm.assign(m.grid_s_mm.begin(), m.grid_s_mm.begin() + count);
@@ -952,7 +924,7 @@ void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs&
       ++stats.solver_failures;
       rs.q.head(size) = rs.q_prev.head(size);
       rs.v.head(size).setZero();
-      rs.a.head(size).setZero();
+      rs.has_history = false;
       for (ContactSlot& s : rs.slots) s = ContactSlot{};
     }
     // outputs

@@ -164,7 +164,7 @@ TEST(Catheter, SlidingOnAFlatWallCostsMuTimesTheNormalForceAndBelowTheStaticLimi
 }
 
 TEST(Catheter, UndampedFreeMotionKeepsItsEnergy) {
-  // a cantilever bent by a tip load, released: trapezoidal steps, no drag
+  // a cantilever bent by a tip load, released: BDF2 steps, no drag
   InstrumentModel m = free_model(uniform_instrument(300, 10.0, 8.0, 0.9, 0.01, 0.0), 1.0);
   m.solver.integrator = Integrator::kBdf2;
   m.solver.reuse_factorisation = false;  // full Newton steps: the test is of the integrator

@@ -57,8 +57,6 @@ struct ContactOptions {
 
 enum class Integrator {
   kBackwardEuler,  ///< L-stable, dissipative: sessions
-  kTrapezoidal,    ///< Newmark average acceleration: conserves the energy of linear undamped motion
-  kMidpoint,       ///< implicit midpoint: symplectic for resolved motion
   kBdf2,           ///< second-order backward differences: L-stable, damps only unresolved (stiff) modes
 };
 
@@ -154,7 +152,7 @@ struct ContactSlot {
 struct RodState {
   int n = 0;                     ///< active nodes, including the sheath and ghost nodes (>= 3)
   double depth_mm = 0, roll_rad = 0;
-  Eigen::VectorXd q, q_prev, v, a;  ///< rod state (layout of rod_energy.h) and its rates; active head 4n - 1
+  Eigen::VectorXd q, q_prev, v;     ///< rod state (layout of rod_energy.h), the previous one, rates; active head 4n - 1
   Eigen::VectorXd q_old, v_old;     ///< the state and rate one step before q_prev (BDF2's history)
   bool has_history = false;         ///< q_old, v_old hold a step (else BDF2 takes a backward Euler step)
   RodFrames frames;

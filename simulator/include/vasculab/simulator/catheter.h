@@ -183,6 +183,9 @@ struct StepStats {
   double max_wall_force_N = 0;     ///< last step
 };
 
+/// A state is a plain value: copying it saves it exactly and copy-assigning it back restores it
+/// (assign into a state made by init_state: that keeps its buffers' reserved capacity, which a
+/// copy-constructed state lacks, so step keeps allocating nothing). sim_state_io.h gives bytes.
 struct SimState {
   double time_s = 0;
   int64_t steps = 0;

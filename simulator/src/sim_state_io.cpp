@@ -15,6 +15,20 @@ const char kMagic[] = "vasculab-simstate 1\n";
 constexpr size_t kMagicSize = sizeof(kMagic) - 1;
 constexpr size_t kHashSize = 64;  // hex SHA-256
 
+// a contact slot's fields (Slot is const when writing)
+template <class Io, class Slot>
+void slot_fields(Io& io, Slot& sl) {
+  io.value(sl.active);
+  io.value(sl.sliding);
+  io.vec(sl.anchor_mm);
+  io.vec(sl.normal);
+  io.value(sl.normal_force_N);
+  io.value(sl.clearance_mm);
+  io.vec(sl.queried_at_mm);
+  io.value(sl.gap_mm);
+  io.vec(sl.friction_force_N);
+}
+
 // one pass over every field, for writing and for reading (the same order both ways)
 template <class Io>
 void fields(Io& io, SimState& s) {
@@ -85,17 +99,7 @@ struct Writer {
   void array(const double* p, int count) { out.append(reinterpret_cast<const char*>(p), sizeof(double) * count); }
   void count(int, size_t, const char*) {}
   void nodes(const RodState&) {}
-  void item(const ContactSlot& sl) {
-    value(sl.active);
-    value(sl.sliding);
-    vec(sl.anchor_mm);
-    vec(sl.normal);
-    value(sl.normal_force_N);
-    value(sl.clearance_mm);
-    vec(sl.queried_at_mm);
-    value(sl.gap_mm);
-    vec(sl.friction_force_N);
-  }
+  void item(const ContactSlot& sl) { slot_fields(*this, sl); }
   void item(const Eigen::Vector3d& v) { vec(v); }
   void item(const Eigen::Vector2d& v) { vec(v); }
   void item(double v) { value(v); }
@@ -140,17 +144,7 @@ struct Reader {
       throw InputError("state", "instrument " + std::to_string(rod - 1) + " has " + std::to_string(r.n) +
                                     " nodes: this model's pool holds 3 to " + std::to_string(cap));
   }
-  void item(ContactSlot& sl) {
-    value(sl.active);
-    value(sl.sliding);
-    vec(sl.anchor_mm);
-    vec(sl.normal);
-    value(sl.normal_force_N);
-    value(sl.clearance_mm);
-    vec(sl.queried_at_mm);
-    value(sl.gap_mm);
-    vec(sl.friction_force_N);
-  }
+  void item(ContactSlot& sl) { slot_fields(*this, sl); }
   void item(Eigen::Vector3d& v) { vec(v); }
   void item(Eigen::Vector2d& v) { vec(v); }
   void item(double& v) { value(v); }

@@ -12,6 +12,7 @@
 #include <cstring>
 
 #include "malloc_count.h"
+#include "test_scenes.h"
 #include "vasculab/common/error.h"
 #include "vasculab/modeller/bundle.h"
 #include "vasculab/simulator/verify_physics.h"
@@ -35,19 +36,6 @@ InstrumentModel free_model(const InstrumentSpec& spec, double element = 1.0) {
   m.rods.push_back(make_rod_model(spec, sh, d));
   m.contact.enabled = false;
   return m;
-}
-
-// a half space: lumen where z > -1 (mm), on a 0.25 mm grid around the origin
-VesselModel floor_at_minus_one() {
-  ImageGeometry g;
-  g.size = {200, 40, 40};
-  g.spacing_mm = Vector3d::Constant(0.25);
-  g.origin_mm = Vector3d(-10, -5, -5);
-  Image<float> sdf(g, 0.f);
-  for (int64_t k = 0; k < g.size[2]; ++k)
-    for (int64_t j = 0; j < g.size[1]; ++j)
-      for (int64_t i = 0; i < g.size[0]; ++i) sdf.at(i, j, k) = float(-((g.origin_mm.z() + 0.25 * double(k)) + 1.0));
-  return vessel_model_from_sdf(sdf);
 }
 
 TEST(Catheter, InsertionAddsNodesAtTheSheathAndTheTipAdvancesByTheDepth) {
@@ -101,7 +89,7 @@ TEST(Catheter, PositiveRollTurnsTheBentTipClockwiseSeenFromTheOperator) {
 }
 
 TEST(Catheter, SlidingOnAFlatWallCostsMuTimesTheNormalForceAndBelowTheStaticLimitItSticks) {
-  const VesselModel floor = floor_at_minus_one();
+  const VesselModel floor = test::floor_at_minus_one();
   InstrumentModel m;
   Sheath sh;
   sh.direction = Vector3d(1, 0, 0);
@@ -194,7 +182,7 @@ TEST(Catheter, UndampedFreeMotionKeepsItsEnergy) {
 }
 
 TEST(Catheter, SameInputsGiveBitIdenticalStatesAndACopyRestoresExactly) {
-  const VesselModel floor = floor_at_minus_one();
+  const VesselModel floor = test::floor_at_minus_one();
   InstrumentModel m;
   Sheath sh;
   sh.direction = Vector3d(1, 0, -0.1);
@@ -287,7 +275,7 @@ TEST(Catheter, AStiffShaftWithA10000TimesSofterTipPushedIntoABlindEndStaysStable
 
 TEST(Catheter, StepAllocatesNothingWhileInsertingRollingAndTouchingTheWall) {
   if (!test::malloc_counting_available()) GTEST_SKIP() << "allocations are not counted under a sanitizer";
-  const VesselModel floor = floor_at_minus_one();
+  const VesselModel floor = test::floor_at_minus_one();
   InstrumentModel m;
   Sheath sh;
   sh.direction = Vector3d(1, 0, -0.08);

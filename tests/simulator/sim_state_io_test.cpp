@@ -8,6 +8,7 @@
 #include <random>
 
 #include "malloc_count.h"
+#include "test_scenes.h"
 #include "vasculab/common/error.h"
 #include "vasculab/common/hash.h"
 #include "vasculab/modeller/bundle.h"
@@ -18,17 +19,6 @@ namespace {
 
 using Eigen::Vector3d;
 
-VesselModel floor_model() {
-  ImageGeometry g;
-  g.size = {200, 40, 40};
-  g.spacing_mm = Vector3d::Constant(0.25);
-  g.origin_mm = Vector3d(-10, -5, -5);
-  Image<float> sdf(g, 0.f);
-  for (int64_t k = 0; k < g.size[2]; ++k)
-    for (int64_t j = 0; j < g.size[1]; ++j)
-      for (int64_t i = 0; i < g.size[0]; ++i) sdf.at(i, j, k) = float(-((g.origin_mm.z() + 0.25 * double(k)) + 1.0));
-  return vessel_model_from_sdf(sdf);
-}
 
 InstrumentModel model_on_floor() {
   InstrumentModel m;
@@ -56,7 +46,7 @@ void drive(const InstrumentModel& m, const VesselModel& v, SimState& st, int fro
 }
 
 TEST(SimStateIo, ARestoredStateStepsOnBitIdenticallyWithoutAllocating) {
-  const VesselModel floor = floor_model();
+  const VesselModel floor = test::floor_at_minus_one();
   const InstrumentModel m = model_on_floor();
   SimState a = init_state(m, {10.0});
   drive(m, floor, a, 0, 300);
@@ -81,7 +71,7 @@ TEST(SimStateIo, ARestoredStateStepsOnBitIdenticallyWithoutAllocating) {
 }
 
 TEST(SimStateIo, BadBytesAreRefusedAndLeaveTheStateAlone) {
-  const VesselModel floor = floor_model();
+  const VesselModel floor = test::floor_at_minus_one();
   const InstrumentModel m = model_on_floor();
   SimState a = init_state(m, {10.0});
   drive(m, floor, a, 0, 100);

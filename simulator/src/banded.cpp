@@ -215,6 +215,16 @@ void BandedLdlt::resize(int n) {
   VASCULAB_DEMAND(n >= 1 && n <= cap_, "banded matrix resized beyond its capacity");
   n_ = n;
   bw_ = std::min(bw_cap_, n_ - 1);
+  stride_ = stride_for(bw_cap_);
+  set_zero();
+}
+
+void BandedLdlt::resize(int n, int bandwidth) {
+  VASCULAB_DEMAND(n >= 1 && n <= cap_, "banded matrix resized beyond its capacity");
+  VASCULAB_DEMAND(bandwidth >= 0 && bandwidth <= bw_cap_, "banded matrix resized beyond its bandwidth");
+  n_ = n;
+  bw_ = std::min(bandwidth, n_ - 1);
+  stride_ = stride_for(bw_);  // fits: n * stride_for(bw) <= capacity * stride_for(bw_cap)
   set_zero();
 }
 

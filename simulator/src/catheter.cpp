@@ -139,7 +139,9 @@ void erase_at(std::vector<T>& v, int k) {
 // joining them, so the shape does not change
 void insert_node(const RodModel& m, RodState& rs) {
   const int n = rs.n, k = n - 2;  // new node index; the sheath moves to k + 1
-  const double s_new = m.grid_s_mm[k], s_last = rs.node_s_mm[k - 1], s_sheath = rs.node_s_mm[k];
+  // the sheath's material arc length is this step's depth (node_s_mm's tail still holds the last
+  // step's until set_tail_arc_lengths): the edge from node k - 1 already has that length
+  const double s_new = m.grid_s_mm[k], s_last = rs.node_s_mm[k - 1], s_sheath = rs.depth_mm;
   const double f = (s_new - s_last) / (s_sheath - s_last);
   const Vector3d to_ghost = -insertion_direction(m);
   for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.q_old, &rs.v_old}) {
@@ -172,6 +174,9 @@ void insert_node(const RodModel& m, RodState& rs) {
   insert_at(rs.slots, 2 * k, ContactSlot{});
   insert_at(rs.slots, 2 * k, ContactSlot{});
   rs.slots[2 * (k - 1) + 1] = ContactSlot{};
+  insert_at(rs.links, 2 * k, CoaxialLink{});
+  insert_at(rs.links, 2 * k, CoaxialLink{});
+  rs.links[2 * (k - 1) + 1] = CoaxialLink{};
   rs.n = n + 1;
   set_tail_arc_lengths(m, rs);
   refresh_from(m, rs, k - 2);
@@ -192,6 +197,9 @@ void remove_node(const RodModel& m, RodState& rs) {
   erase_at(rs.slots, 2 * k);
   erase_at(rs.slots, 2 * k);
   rs.slots[2 * (k - 1) + 1] = ContactSlot{};
+  erase_at(rs.links, 2 * k);
+  erase_at(rs.links, 2 * k);
+  rs.links[2 * (k - 1) + 1] = CoaxialLink{};
   rs.n = n - 1;
   set_tail_arc_lengths(m, rs);
   refresh_from(m, rs, k - 2);
@@ -220,6 +228,11 @@ struct StepContext {
   Vector3d tip_force;
   double tip_torque;
   RodHessianMode hessian_mode;
+  // coaxial: the instrument this one runs inside (its links), and the one running inside it
+  const RodState* outer = nullptr;
+  const RodState* inner = nullptr;
+  // false when the pair is solved together: the link energy is counted once, on the inner's side
+  bool outer_side_energy = true;
 };
 
 double outer_radius(const RodModel& m, double s) { return 0.5 * section_at(m.spec, s).outer_diameter_mm; }
@@ -298,6 +311,224 @@ double friction_term(const StepContext& cx, const ContactSlot& sl, double mu, co
   return fmax * r - 0.5 * fmax * fmax / kt;
 }
 
+// ---- coaxial coupling -------------------------------------------------------------------------------
+
+// a point on edge `edge` of a rod at fraction t (0: node edge, 1: node edge + 1)
+Vector3d edge_point(const Eigen::VectorXd& q, int edge, double t) {
+  return (1.0 - t) * q.segment<3>(4 * edge) + t * q.segment<3>(4 * (edge + 1));
+}
+PointRef edge_ref(int edge, double t) { return {edge, edge + 1, 1.0 - t, t}; }
+
+// the edge holding material arc length s of a rod (its edges from the tip up to the sheath), and
+// the fraction along it; s is clamped to [0, the sheath's arc length]
+void edge_at_arc(const RodState& rs, double s, int& edge, double& t) {
+  const int last = rs.n - 3;  // the edge into the sheath
+  const auto begin = rs.node_s_mm.begin();
+  int e = static_cast<int>(std::upper_bound(begin, begin + (rs.n - 1), s) - begin) - 1;
+  e = std::clamp(e, 0, last);
+  const double s0 = rs.node_s_mm[e], s1 = rs.node_s_mm[e + 1];
+  edge = e;
+  t = s1 > s0 ? std::clamp((s - s0) / (s1 - s0), 0.0, 1.0) : 0.0;
+}
+
+// the smallest lumen of an instrument and its largest outer diameter, over its sections
+double min_inner_diameter(const InstrumentSpec& spec) {
+  double d = std::numeric_limits<double>::infinity();
+  for (const InstrumentSection& sec : spec.sections) d = std::min(d, sec.inner_diameter_mm);
+  return d;
+}
+double max_outer_diameter(const InstrumentSpec& spec) {
+  double d = 0.0;
+  for (const InstrumentSection& sec : spec.sections) d = std::max(d, sec.outer_diameter_mm);
+  return d;
+}
+
+// the projection of inner point `p` on the outer's axis: the closest point of the outer's edges
+// (tip to sheath) near the edge at arc `s_guess` (where it would be if both ran along one line).
+// Past the outer's tip the tip edge's line is extended (t < 0), so that the force between the
+// two points stays perpendicular to the line joining them and no spurious couple arises.
+void project_on_outer(const RodState& outer, const Vector3d& p, double s_guess, int& edge, double& t) {
+  int e0;
+  double t0;
+  edge_at_arc(outer, s_guess, e0, t0);
+  const int last = outer.n - 3;
+  double best = std::numeric_limits<double>::infinity();
+  edge = e0;
+  t = t0;
+  for (int k = std::max(0, e0 - 3); k <= std::min(last, e0 + 3); ++k) {
+    const Vector3d a = outer.q.segment<3>(4 * k), d = outer.q.segment<3>(4 * (k + 1)) - a;
+    const double dd = d.squaredNorm();
+    const double tt = dd > 0.0 ? std::clamp((p - a).dot(d) / dd, k == 0 ? -1.0 : 0.0, 1.0) : 0.0;
+    const double dist = (a + tt * d - p).squaredNorm();
+    if (dist < best) best = dist, edge = k, t = tt;
+  }
+}
+
+// one link's potential, a function of p - c (radial: the inner point p against the cylinder of
+// radius clearance about the outer's axis point c) and of p - A (friction along the axis against
+// the anchor A in the outer's material), with its gradients and Hessians with respect to p (the
+// outer's are minus the gradients and the same Hessians)
+struct LinkTerms {
+  double energy = 0.0;
+  bool radial = false, friction = false;
+  Vector3d g_radial = Vector3d::Zero(), g_friction = Vector3d::Zero();
+  Eigen::Matrix3d h_radial = Eigen::Matrix3d::Zero(), h_friction = Eigen::Matrix3d::Zero();
+  double gap_mm = 0.0;
+  Vector3d outward = Vector3d::Zero();  // unit, from the outer's axis towards p
+};
+LinkTerms link_terms(const ContactOptions& co, const CoaxialLink& L, const Vector3d& p, const Vector3d& c, const Vector3d& A,
+                     bool derivatives) {
+  LinkTerms t;
+  const Vector3d& a = L.axis;
+  const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - a * a.transpose();
+  const Vector3d w = P * (p - c);
+  const double r = w.norm();
+  t.gap_mm = r - L.clearance_mm;
+  if (r > 0.0) t.outward = w / r;
+  if (t.gap_mm > 0.0) {
+    const double k = co.coaxial_stiffness_N_per_mm, f = wall_force(k, t.gap_mm);
+    t.energy += wall_energy(k, t.gap_mm);
+    if (derivatives) {
+      const Vector3d& wh = t.outward;
+      t.radial = true;
+      t.g_radial = f * wh;
+      t.h_radial = wall_stiffness(k, t.gap_mm) * wh * wh.transpose() + (f / r) * (P - wh * wh.transpose());
+    }
+  }
+  if (L.anchored && L.normal_force_N > 0.0) {
+    const double mu = L.sliding ? co.coaxial_mu_kinetic : co.coaxial_mu_static;
+    const double fmax = mu * L.normal_force_N, kt = co.friction_stiffness_N_per_mm;
+    const double u = a.dot(p - A);
+    if (kt * std::abs(u) <= fmax) {
+      t.energy += 0.5 * kt * u * u;
+      if (derivatives) t.g_friction = kt * u * a, t.h_friction = kt * a * a.transpose();
+    } else {
+      t.energy += fmax * std::abs(u) - 0.5 * fmax * fmax / kt;
+      if (derivatives) t.g_friction = std::copysign(fmax, u) * a;
+    }
+    t.friction = derivatives && fmax > 0.0;
+  }
+  return t;
+}
+
+// the links' part of the incremental potential of rod `rs` at q: as the inner instrument (its
+// own points against the outer, held fixed) and as the outer one (the inner's points, fixed,
+// against its axis)
+double coaxial_potential(const StepContext& cx, const RodState& rs, const Eigen::VectorXd& q, Eigen::VectorXd* grad,
+                         BandedLdlt* hess) {
+  double phi = 0.0;
+  const bool d = grad || hess;
+  const int nfree = free_count(rs);
+  if (cx.outer) {
+    const RodState& o = *cx.outer;
+    for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
+      const CoaxialLink& L = rs.links[sl];
+      if (!L.inside) continue;
+      const PointRef pr = point_of_slot(sl);
+      const LinkTerms t = link_terms(*cx.contact, L, point_pos(q, pr), edge_point(o.q, L.edge, L.t),
+                                     edge_point(o.q, L.anchor_edge, L.anchor_t), d);
+      phi += t.energy;
+      if (grad) add_point_gradient(*grad, pr, t.g_radial + t.g_friction);
+      if (hess && t.radial) add_point_hessian(*hess, pr, t.h_radial, nfree);
+      if (hess && t.friction) add_point_hessian(*hess, pr, t.h_friction, nfree);
+    }
+  }
+  if (cx.inner) {
+    const RodState& in = *cx.inner;
+    for (int sl = 0; sl < 2 * (in.n - 2); ++sl) {
+      const CoaxialLink& L = in.links[sl];
+      if (!L.inside) continue;
+      const PointRef pc = edge_ref(L.edge, L.t), pa = edge_ref(L.anchor_edge, L.anchor_t);
+      const LinkTerms t = link_terms(*cx.contact, L, point_pos(in.q, point_of_slot(sl)), point_pos(q, pc), point_pos(q, pa), d);
+      if (cx.outer_side_energy) phi += t.energy;
+      if (grad) {
+        add_point_gradient(*grad, pc, -t.g_radial);
+        add_point_gradient(*grad, pa, -t.g_friction);
+      }
+      if (hess && t.radial) add_point_hessian(*hess, pc, t.h_radial, nfree);
+      if (hess && t.friction) add_point_hessian(*hess, pa, t.h_friction, nfree);
+    }
+  }
+  return phi;
+}
+
+// at the step's start (both instruments' nodes in place for this step): which points of the
+// inner instrument lie within the outer's inserted length, their projections and anchors. A point
+// going inside leaves the wall (its wall slot is cleared); one coming out gets a fresh wall slot.
+// A point within half the outer's tip element past its tip still counts as inside (projected on
+// the tip edge's line): the tip edge is then held by points at both of its ends, so it cannot
+// pivot about a single one.
+void begin_links(const RodModel& om, RodState& in, const RodState& out) {
+  const double reach = out.depth_mm + 0.5 * om.discretisation.tip_element_mm;
+  for (int sl = 0; sl < 2 * (in.n - 2); ++sl) {
+    CoaxialLink& L = in.links[sl];
+    const double from_sheath = in.depth_mm - slot_arc(in, sl);
+    if (!(from_sheath <= reach)) {
+      if (L.inside) L = CoaxialLink{};
+      continue;
+    }
+    if (!L.inside) {
+      L = CoaxialLink{};
+      L.inside = true;
+      in.slots[sl] = ContactSlot{};
+    }
+    const Vector3d p = point_pos(in.q, point_of_slot(sl));
+    project_on_outer(out, p, out.depth_mm - from_sheath, L.edge, L.t);
+    if (!L.anchored) {
+      L.anchored = true;
+      L.anchor_s_mm = (1.0 - L.t) * out.node_s_mm[L.edge] + L.t * out.node_s_mm[L.edge + 1];
+    }
+    edge_at_arc(out, L.anchor_s_mm, L.anchor_edge, L.anchor_t);
+  }
+}
+
+// before each sweep's solve of the inner instrument: its points' projections on the outer's axis
+// where the outer is now, the axis direction and the clearance there
+void project_links(const RodModel& im, const RodModel& om, RodState& in, const RodState& out) {
+  for (int sl = 0; sl < 2 * (in.n - 2); ++sl) {
+    CoaxialLink& L = in.links[sl];
+    if (!L.inside) continue;
+    const double s_in = slot_arc(in, sl);
+    const Vector3d p = point_pos(in.q, point_of_slot(sl));
+    project_on_outer(out, p, out.depth_mm - (in.depth_mm - s_in), L.edge, L.t);
+    const Vector3d e = out.q.segment<3>(4 * (L.edge + 1)) - out.q.segment<3>(4 * L.edge);
+    L.axis = e.norm() > 0.0 ? Vector3d(e.normalized()) : Vector3d(insertion_direction(om));
+    const double s_out = (1.0 - L.t) * out.node_s_mm[L.edge] + L.t * out.node_s_mm[L.edge + 1];
+    L.clearance_mm = 0.5 * (section_at(om.spec, s_out).inner_diameter_mm - section_at(im.spec, s_in).outer_diameter_mm);
+  }
+}
+
+// after the step: the radial forces and the friction return map along the axis (stick, slip,
+// re-stick), the anchor moving in the outer's material
+void finish_links(const ContactOptions& co, RodState& in, const RodState& out) {
+  const double kc = co.coaxial_stiffness_N_per_mm, kt = co.friction_stiffness_N_per_mm;
+  const double mus = co.coaxial_mu_static, muk = co.coaxial_mu_kinetic;
+  for (int sl = 0; sl < 2 * (in.n - 2); ++sl) {
+    CoaxialLink& L = in.links[sl];
+    if (!L.inside) continue;
+    const Vector3d p = point_pos(in.q, point_of_slot(sl));
+    const LinkTerms t = link_terms(co, L, p, edge_point(out.q, L.edge, L.t), edge_point(out.q, L.anchor_edge, L.anchor_t), true);
+    L.friction_force_N = -t.g_friction.dot(L.axis);
+    const double nf = t.gap_mm > 0.0 ? wall_force(kc, t.gap_mm) : 0.0;
+    const double u = L.axis.dot(p - edge_point(out.q, L.anchor_edge, L.anchor_t));
+    const double trail = 2.0 * muk * L.normal_force_N / kt;
+    double move = 0.0;  // along the outer's material (towards its proximal end) that the anchor moves
+    if (nf <= 0.0) {
+      L.sliding = false;
+      move = u;  // free: the anchor follows the point
+    } else if (!L.sliding ? kt * std::abs(u) > mus * nf : std::abs(u) > trail * (1.0 + 1e-9) + 1e-12) {
+      L.sliding = true;
+      move = u - std::copysign(2.0 * muk * nf / kt, u);
+    } else if (L.sliding) {
+      L.sliding = false;
+      const double hold = muk * nf / kt;
+      if (std::abs(u) > hold) move = u - std::copysign(hold, u);
+    }
+    L.anchor_s_mm = std::clamp(L.anchor_s_mm + move, 0.0, out.node_s_mm[out.n - 2]);
+    L.normal_force_N = nf;
+  }
+}
+
 // the incremental potential of one rod at q (its active head), with its gradient and
 // Gauss-Newton Hessian when asked; throws InputError for a degenerate rod
 double potential(const StepContext& cx, RodState& rs, const Eigen::VectorXd& q, Eigen::VectorXd* grad, BandedLdlt* hess) {
@@ -361,6 +592,7 @@ double potential(const StepContext& cx, RodState& rs, const Eigen::VectorXd& q, 
       if (hess && slot.normal_force_N > 0.0) add_point_hessian(*hess, pr, hf, nfree);
     }
   }
+  if (cx.outer || cx.inner) phi += coaxial_potential(cx, rs, q, grad, hess);
   // fixed unknowns (sheath node, ghost angle, ghost node): identity rows
   if (hess) {
     const int bw = hess->bandwidth();
@@ -430,6 +662,7 @@ void query_slot(const StepContext& cx, RodState& rs, int sl, const Eigen::Vector
 void update_contact_set(const StepContext& cx, RodState& rs) {
   for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
     const ContactSlot& slot = rs.slots[sl];
+    if (rs.links[sl].inside) continue;  // inside the outer instrument: its lumen holds it
     if (slot.active || !(slot.clearance_mm > 0.0) ||
         (point_pos(rs.q, point_of_slot(sl)) - slot.queried_at_mm).norm() > 0.5 * slot.clearance_mm)
       query_slot(cx, rs, sl, rs.q);
@@ -440,7 +673,7 @@ void update_contact_set(const StepContext& cx, RodState& rs) {
 void requery_moved(const StepContext& cx, RodState& rs) {
   for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
     const ContactSlot& slot = rs.slots[sl];
-    if (slot.active) continue;
+    if (slot.active || rs.links[sl].inside) continue;
     const double moved = (point_pos(rs.q, point_of_slot(sl)) - slot.queried_at_mm).norm();
     if (moved > 0.5 * slot.clearance_mm) query_slot(cx, rs, sl, rs.q);  // (clearance >= margin / 2)
   }
@@ -451,7 +684,7 @@ double free_point_step_limit(const RodState& rs) {
   double alpha = 1.0;
   for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
     const ContactSlot& slot = rs.slots[sl];
-    if (slot.active) continue;
+    if (slot.active || rs.links[sl].inside) continue;
     const PointRef pr = point_of_slot(sl);
     const double dp = point_pos(rs.dq, pr).norm();
     if (!(dp > 0.0)) continue;
@@ -581,19 +814,27 @@ void set_fixed(const RodModel& m, RodState& rs, Eigen::VectorXd& q) {
   q.segment<3>(4 * (n - 1)) = m.sheath.point_mm - m.ghost_length_mm * d0;
 }
 
-// returns false when the solve failed (degenerate rod)
-bool solve_rod(const InstrumentModel& model, const StepContext& cx, RodState& rs, StepStats& stats) {
+// Newton on the step's incremental potential from the current q (the other instruments held
+// where they are); false when the solve failed (degenerate rod). Adds its iterations to
+// `iterations` and leaves the free generalised force it ended with in `residual`.
+// the inertial prediction (backward Euler q_n + h v_n; BDF2 from the two previous states) and the
+// fixed unknowns, before a step's Newton loop
+void begin_solve(const InstrumentModel& model, const StepContext& cx, RodState& rs) {
   const SolverOptions& so = model.solver;
-  const int n = rs.n, size = 4 * n - 1, nfree = free_count(rs);
+  const int size = 4 * rs.n - 1;
   const double h = so.dt_s;
-  // the inertial prediction
-  // the inertial prediction: backward Euler q_n + h v_n; BDF2 from the two previous states
   const bool bdf2 = !so.quasi_static && so.integrator == Integrator::kBdf2 && rs.has_history;
   for (int t = 0; t < size; ++t)
     rs.q_hat[t] = bdf2 ? (4.0 * rs.q_prev[t] - rs.q_old[t]) / 3.0 + (2.0 * h / 9.0) * (4.0 * rs.v[t] - rs.v_old[t])
                        : rs.q_prev[t] + h * rs.v[t];
   set_fixed(*cx.m, rs, rs.q);
-  double residual = std::numeric_limits<double>::infinity();
+}
+
+bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState& rs, int& iterations, double& residual) {
+  const SolverOptions& so = model.solver;
+  const int n = rs.n, size = 4 * n - 1, nfree = free_count(rs);
+  begin_solve(model, cx, rs);
+  residual = std::numeric_limits<double>::infinity();
   int it = 0;
   // after a full Newton step the next iteration reuses the factorisation (a chord step: no
   // assembly, no factorisation); a chord step the line search rejects is retried with a fresh one
@@ -648,9 +889,179 @@ bool solve_rod(const InstrumentModel& model, const StepContext& cx, RodState& rs
     if (cx.walls) requery_moved(cx, rs);
     reuse_factorisation = so.reuse_factorisation && alpha == 1.0 && !reuse_factorisation;
   }
-  stats.newton_iterations += it;
-  stats.residual_N = std::max(stats.residual_N, residual);
-  if (residual > so.force_tolerance_N) ++stats.unconverged_steps;
+  iterations += it;
+  return true;
+}
+
+// ---- a coaxial pair solved together ---------------------------------------------------------------
+
+// the global unknown of local unknown u of a rod in the pair system
+inline int pair_index(const RodState& rs, int u) { return 4 * rs.pair_block[u / 4] + u % 4; }
+
+// orders both rods' free nodes by distance from the sheath (deepest first) as the pair system's
+// node blocks, and returns the bandwidth its Hessian needs (each rod's own band, and every link's
+// inner nodes against its outer nodes), or -1 when that exceeds `max_bandwidth`
+int order_pair(int max_bandwidth, RodState& in, RodState& out) {
+  const int ni = in.n - 2, no = out.n - 2;
+  int a = 0, b = 0, g = 0;
+  while (a < ni || b < no) {
+    const double sa = a < ni ? in.depth_mm - in.node_s_mm[a] : -std::numeric_limits<double>::infinity();
+    const double sb = b < no ? out.depth_mm - out.node_s_mm[b] : -std::numeric_limits<double>::infinity();
+    if (sa >= sb)
+      in.pair_block[a++] = g++;
+    else
+      out.pair_block[b++] = g++;
+  }
+  int bw = 0;
+  for (const RodState* rs : {&in, &out}) {
+    const int nfree = free_count(*rs);
+    for (int u = 0; u + 1 < nfree; ++u) {
+      const int v = std::min(u + kRodHessianBandwidth, nfree - 1);
+      bw = std::max(bw, pair_index(*rs, v) - pair_index(*rs, u));
+    }
+  }
+  for (int sl = 0; sl < 2 * ni; ++sl) {
+    const CoaxialLink& L = in.links[sl];
+    if (!L.inside) continue;
+    const PointRef p = point_of_slot(sl);
+    for (int x : {p.a, p.b}) {
+      if (x >= ni) continue;
+      for (int y : {L.edge, L.edge + 1, L.anchor_edge, L.anchor_edge + 1}) {
+        if (y >= no) continue;
+        bw = std::max(bw, 4 * std::abs(in.pair_block[x] - out.pair_block[y]) + 3);
+      }
+    }
+  }
+  return bw <= max_bandwidth ? bw : -1;
+}
+
+// a 3x3 block k between the point (a, b, wa, wb) of one rod and (c, d, wc, wd) of the other,
+// added to the pair system at their global unknowns (free nodes only)
+void add_cross_block(BandedLdlt& h, const RodState& ra, const PointRef& pa, const RodState& rb, const PointRef& pb,
+                     const Eigen::Matrix3d& k) {
+  const int ia[2] = {pa.a, pa.b}, ib[2] = {pb.a, pb.b};
+  const double wa[2] = {pa.wa, pa.wb}, wb[2] = {pb.wa, pb.wb};
+  const int fa = ra.n - 2, fb = rb.n - 2;
+  for (int u = 0; u < 2; ++u) {
+    if (wa[u] == 0.0 || ia[u] >= fa || (u == 1 && ia[1] == ia[0])) continue;
+    for (int v = 0; v < 2; ++v) {
+      if (wb[v] == 0.0 || ib[v] >= fb || (v == 1 && ib[1] == ib[0])) continue;
+      const double w = wa[u] * wb[v];
+      const int ga = 4 * ra.pair_block[ia[u]], gb = 4 * rb.pair_block[ib[v]];
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) h.add(ga + r, gb + c, w * k(r, c));
+    }
+  }
+}
+
+// the pair system's matrix from both rods' own Hessians (assembled in rs.hessian, their link
+// blocks included) and the links' cross blocks, with a diagonal shift
+void assemble_pair(const ContactOptions& co, RodState& in, RodState& out, double shift) {
+  BandedLdlt& h = out.pair_hessian;
+  for (const RodState* rs : {&in, &out}) {
+    const int nfree = free_count(*rs), bw = rs->hessian.bandwidth();
+    for (int u = 0; u < nfree; ++u)
+      for (int v = std::max(0, u - bw); v <= u; ++v) {
+        const double x = rs->hessian.get(u, v);
+        if (x != 0.0) h.add(pair_index(*rs, u), pair_index(*rs, v), x);
+      }
+  }
+  for (int sl = 0; sl < 2 * (in.n - 2); ++sl) {
+    const CoaxialLink& L = in.links[sl];
+    if (!L.inside) continue;
+    const PointRef pr = point_of_slot(sl);
+    const LinkTerms t = link_terms(co, L, point_pos(in.q, pr), edge_point(out.q, L.edge, L.t),
+                                   edge_point(out.q, L.anchor_edge, L.anchor_t), true);
+    // the link potential depends on p - c and p - A: the cross blocks are minus the point's own
+    if (t.radial) add_cross_block(h, in, pr, out, edge_ref(L.edge, L.t), -t.h_radial);
+    if (t.friction) add_cross_block(h, in, pr, out, edge_ref(L.anchor_edge, L.anchor_t), -t.h_friction);
+  }
+  if (shift != 0.0)
+    for (int i = 0; i < h.size(); ++i) h.add(i, i, shift);
+}
+
+// Newton on the pair's summed incremental potential, both rods' unknowns in one banded solve
+// (pair_hessian, in the outer's state); as newton_solve otherwise
+bool pair_newton(const InstrumentModel& model, const StepContext& ci, const StepContext& co, RodState& in, RodState& out, int bw,
+                 int& iterations, double& residual) {
+  const SolverOptions& so = model.solver;
+  const int si = 4 * in.n - 1, so_ = 4 * out.n - 1, fi = free_count(in), fo = free_count(out), total = fi + fo;
+  begin_solve(model, ci, in);
+  begin_solve(model, co, out);
+  residual = std::numeric_limits<double>::infinity();
+  int it = 0;
+  bool reuse_factorisation = false;
+  Eigen::VectorXd& g = out.pair_grad;
+  for (;; ++it) {
+    const double phi = potential(ci, in, in.q, &in.grad, nullptr) + potential(co, out, out.q, &out.grad, nullptr);
+    residual = std::max(in.grad.head(fi).cwiseAbs().maxCoeff(), out.grad.head(fo).cwiseAbs().maxCoeff());
+    if (!std::isfinite(phi) || !std::isfinite(residual)) return false;
+    if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
+    if (!reuse_factorisation) {
+      potential(ci, in, in.q, &in.grad, &in.hessian);
+      potential(co, out, out.q, &out.grad, &out.hessian);
+      double max_diag = 0.0;
+      for (const RodState* rs : {&in, &out})
+        for (int t = 0; t < free_count(*rs); ++t) max_diag = std::max(max_diag, rs->hessian.get(t, t));
+      double shift = 0.0;
+      out.pair_hessian.resize(total, bw);
+      assemble_pair(*ci.contact, in, out, 0.0);
+      for (int attempt = 0; out.pair_hessian.factorize(1e-10) > 0 && attempt < 8; ++attempt) {
+        shift = shift == 0.0 ? 1e-8 * max_diag : shift * 10.0;
+        out.pair_hessian.set_zero();
+        assemble_pair(*ci.contact, in, out, shift);
+      }
+    }
+    for (int u = 0; u < fi; ++u) g[pair_index(in, u)] = -in.grad[u];
+    for (int u = 0; u < fo; ++u) g[pair_index(out, u)] = -out.grad[u];
+    out.pair_hessian.solve(g.data());
+    in.dq.head(si).setZero();
+    out.dq.head(so_).setZero();
+    for (int u = 0; u < fi; ++u) in.dq[u] = g[pair_index(in, u)];
+    for (int u = 0; u < fo; ++u) out.dq[u] = g[pair_index(out, u)];
+    const double slope = in.grad.head(fi).dot(in.dq.head(fi)) + out.grad.head(fo).dot(out.dq.head(fo));
+    double alpha = ci.walls ? std::max(std::min(free_point_step_limit(in), free_point_step_limit(out)), 1e-6) : 1.0;
+    bool accepted = false;
+    for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
+      in.q_trial.head(si) = in.q.head(si) + alpha * in.dq.head(si);
+      out.q_trial.head(so_) = out.q.head(so_) + alpha * out.dq.head(so_);
+      // the inner's link terms read the outer's q: evaluate with the outer's trial in its place
+      out.q.swap(out.q_trial);
+      double trial = std::numeric_limits<double>::infinity();
+      try {
+        trial = potential(ci, in, in.q_trial, nullptr, nullptr) + potential(co, out, out.q, nullptr, nullptr);
+      } catch (const std::exception&) {
+        trial = std::numeric_limits<double>::infinity();
+      }
+      if (std::isfinite(trial) && trial <= phi + 1e-4 * alpha * std::min(slope, 0.0) + 1e-12 * std::abs(phi)) {
+        accepted = true;
+        break;
+      }
+      out.q.swap(out.q_trial);
+    }
+    if (!accepted) {
+      if (!reuse_factorisation) break;
+      reuse_factorisation = false;
+      continue;
+    }
+    in.q.head(si) = in.q_trial.head(si);  // (the outer's trial is in place already)
+    if (ci.walls) {
+      requery_moved(ci, in);
+      requery_moved(co, out);
+    }
+    reuse_factorisation = so.reuse_factorisation && alpha == 1.0 && !reuse_factorisation;
+  }
+  iterations += it;
+  return true;
+}
+
+// after the last solve of the step: the rates (and BDF2's history), the clamp's reaction, the
+// reference frames
+void finish_rod(const InstrumentModel& model, const StepContext& cx, RodState& rs) {
+  const SolverOptions& so = model.solver;
+  const int n = rs.n, size = 4 * n - 1, nfree = free_count(rs);
+  const double h = so.dt_s;
+  const bool bdf2 = !so.quasi_static && so.integrator == Integrator::kBdf2 && rs.has_history;
   // rates
   if (so.integrator == Integrator::kBdf2) {
     // v_n+1 from the three states; the history moves on by one step
@@ -670,7 +1081,6 @@ bool solve_rod(const InstrumentModel& model, const StepContext& cx, RodState& rs
   rs.axial_force_N = (rs.grad.segment<3>(4 * (n - 2)) + rs.grad.segment<3>(4 * (n - 1))).dot(d0);
   rs.torque_Nmm = -rs.grad[4 * (n - 2) + 3];
   rod_update_frames(rs.q.head(size), rs.frames);
-  return true;
 }
 
 // places the active nodes at `pos` (n, tip first, ending with the sheath and ghost), untwisted:
@@ -771,6 +1181,51 @@ RodModel make_rod_model(const InstrumentSpec& spec, const Sheath& sheath, const 
   return m;
 }
 
+namespace {
+
+// the rules of run_inside, for a pair (the sheath excepted: run_inside copies it, check_coaxial
+// requires it)
+void check_pair(const InstrumentModel& model, int inner, int outer) {
+  const int count = static_cast<int>(model.rods.size());
+  if (inner < 0 || inner >= count || outer < 0 || outer >= count)
+    throw InputError("coaxial", "instrument " + std::to_string(inner) + " inside " + std::to_string(outer) + ": the scene has " +
+                                    std::to_string(count) + " instruments (0 to " + std::to_string(count - 1) + ")");
+  const RodModel& in = model.rods[static_cast<size_t>(inner)];
+  const RodModel& out = model.rods[static_cast<size_t>(outer)];
+  if (inner == outer) throw InputError("coaxial", in.spec.id + ": an instrument cannot run inside itself");
+  if (out.inside >= 0)
+    throw InputError("coaxial", out.spec.id + " runs inside another instrument: accepted one level (a wire inside a catheter)");
+  for (int k = 0; k < count; ++k) {
+    if (k != inner && model.rods[static_cast<size_t>(k)].inside == outer)
+      throw InputError("coaxial", out.spec.id + " already holds " + model.rods[static_cast<size_t>(k)].spec.id + ": accepted one inner instrument each");
+    if (model.rods[static_cast<size_t>(k)].inside == inner)
+      throw InputError("coaxial", in.spec.id + " holds " + model.rods[static_cast<size_t>(k)].spec.id + ": accepted one level (a wire inside a catheter)");
+  }
+  const double lumen = min_inner_diameter(out.spec), od = max_outer_diameter(in.spec);
+  if (!(lumen > 0.0)) throw InputError("coaxial", out.spec.id + " has no lumen (inner diameter 0): nothing can run inside it");
+  if (!(od < lumen))
+    throw InputError("coaxial", in.spec.id + " (outer diameter up to " + num(od) + " mm) does not fit inside " + out.spec.id +
+                                    " (lumen down to " + num(lumen) + " mm)");
+}
+
+void check_coaxial(const InstrumentModel& model, int inner, int outer) {
+  check_pair(model, inner, outer);
+  const Sheath& a = model.rods[static_cast<size_t>(inner)].sheath;
+  const Sheath& b = model.rods[static_cast<size_t>(outer)].sheath;
+  if ((a.point_mm - b.point_mm).norm() > 1e-9 || (a.direction - b.direction).norm() > 1e-9)
+    throw InputError("coaxial", model.rods[static_cast<size_t>(inner)].spec.id + " runs inside " +
+                                    model.rods[static_cast<size_t>(outer)].spec.id + " but enters at another sheath: use run_inside");
+}
+
+}  // namespace
+
+void run_inside(InstrumentModel& model, int inner, int outer) {
+  check_pair(model, inner, outer);
+  RodModel& in = model.rods[static_cast<size_t>(inner)];
+  in.sheath = model.rods[static_cast<size_t>(outer)].sheath;
+  in.inside = outer;
+}
+
 void validate_options(const ContactOptions& c, const SolverOptions& s) {
   auto positive = [](double v, const char* subject, const char* field) {
     if (!(v > 0.0) || !std::isfinite(v)) throw InputError(subject, std::string(field) + ": " + num(v) + " must be > 0");
@@ -778,6 +1233,10 @@ void validate_options(const ContactOptions& c, const SolverOptions& s) {
   positive(c.wall_stiffness_N_per_mm, "contact", "wall_stiffness_N_per_mm");
   positive(c.friction_stiffness_N_per_mm, "contact", "friction_stiffness_N_per_mm");
   positive(c.event_force_N, "contact", "event_force_N");
+  positive(c.coaxial_stiffness_N_per_mm, "contact", "coaxial_stiffness_N_per_mm");
+  if (!(c.coaxial_mu_kinetic >= 0.0 && c.coaxial_mu_static >= c.coaxial_mu_kinetic))
+    throw InputError("contact", "coaxial_mu_static/coaxial_mu_kinetic: " + num(c.coaxial_mu_static) + "/" + num(c.coaxial_mu_kinetic) +
+                                    ": accepted static >= kinetic >= 0");
   if (!(c.margin_mm >= 0.0)) throw InputError("contact", "margin_mm: " + num(c.margin_mm) + " must be >= 0");
   for (int k = 0; k < 4; ++k)
     if (!(c.mu_kinetic[k] >= 0.0 && c.mu_static[k] >= c.mu_kinetic[k]))
@@ -787,6 +1246,10 @@ void validate_options(const ContactOptions& c, const SolverOptions& s) {
   if (s.max_newton_iterations < 1)
     throw InputError("solver", "max_newton_iterations: " + std::to_string(s.max_newton_iterations) + " must be >= 1");
   positive(s.force_tolerance_N, "solver", "force_tolerance_N");
+  if (s.coaxial_sweeps < 1 || s.coaxial_sweeps > 20)
+    throw InputError("solver", "coaxial_sweeps: " + std::to_string(s.coaxial_sweeps) + ": accepted 1 to 20");
+  if (s.coaxial_max_bandwidth < 12 || s.coaxial_max_bandwidth > 200)
+    throw InputError("solver", "coaxial_max_bandwidth: " + std::to_string(s.coaxial_max_bandwidth) + ": accepted 12 to 200");
   positive(s.max_insertion_speed_mm_per_s, "solver", "max_insertion_speed_mm_per_s");
   positive(s.max_roll_speed_rad_per_s, "solver", "max_roll_speed_rad_per_s");
 }
@@ -794,6 +1257,8 @@ void validate_options(const ContactOptions& c, const SolverOptions& s) {
 SimState init_state(const InstrumentModel& model, const std::vector<double>& depth_mm, const std::vector<double>& roll_rad,
                     InitialShape shape) {
   validate_options(model.contact, model.solver);
+  for (size_t r = 0; r < model.rods.size(); ++r)
+    if (model.rods[r].inside >= 0) check_coaxial(model, static_cast<int>(r), model.rods[r].inside);
   if (depth_mm.size() != model.rods.size())
     throw InputError("initial depth", std::to_string(depth_mm.size()) + " values for " + std::to_string(model.rods.size()) +
                                           " instruments: give one each");
@@ -841,6 +1306,7 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
     rs.frames.d1.reserve(cap);
     rs.frames.twist.reserve(cap);
     rs.slots.reserve(2 * static_cast<size_t>(cap));
+    rs.links.reserve(2 * static_cast<size_t>(cap));
     refresh_from(m, rs, 0);
     // the rest shape, laid out from the sheath towards the tip: the direction turns towards the
     // material director m1 by each vertex's rest turning angle
@@ -862,11 +1328,32 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
     }
     set_positions(m, rs, pos);
     rs.slots.assign(2 * static_cast<size_t>(n), ContactSlot{});
+    rs.links.assign(2 * static_cast<size_t>(n), CoaxialLink{});
+    rs.pair_block.assign(static_cast<size_t>(cap), 0);
     rs.hessian = BandedLdlt(4 * cap - 1, kRodHessianBandwidth);
-    contact_capacity += 2 * static_cast<size_t>(cap);
+    contact_capacity += (m.inside >= 0 ? 4 : 2) * static_cast<size_t>(cap);  // wall slots, and links
     st.rods.push_back(std::move(rs));
   }
   st.contacts.resize(contact_capacity);
+  // a rod holding another solves the pair's system: room for both rods' free unknowns
+  for (size_t r = 0; r < model.rods.size(); ++r) {
+    const int o = model.rods[r].inside;
+    if (o < 0) continue;
+    const int unknowns = 4 * (model.rods[r].capacity_nodes - 2) + 4 * (model.rods[static_cast<size_t>(o)].capacity_nodes - 2);
+    st.rods[static_cast<size_t>(o)].pair_hessian = BandedLdlt(unknowns, model.solver.coaxial_max_bandwidth);
+    st.rods[static_cast<size_t>(o)].pair_grad.setZero(unknowns);
+  }
+  // an inner instrument starts along its outer's axis, continuing straight beyond the outer's tip
+  for (size_t r = 0; r < model.rods.size(); ++r) {
+    const int o = model.rods[r].inside;
+    if (o < 0) continue;
+    const RodState& out = st.rods[static_cast<size_t>(o)];
+    std::vector<Vector3d> path;
+    for (int i = out.n - 2; i >= 0; --i) path.push_back(out.q.segment<3>(4 * i));
+    const double beyond = st.rods[r].depth_mm - out.depth_mm;
+    if (beyond > 0.0) path.push_back(path.back() + (beyond + 1.0) * Vector3d(out.q.segment<3>(0) - out.q.segment<3>(4)).normalized());
+    place_rod_along(model, st, static_cast<int>(r), path);
+  }
   return st;
 }
 
@@ -880,21 +1367,44 @@ void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs&
   bool limited = false;
   const bool walls = model.contact.enabled && vessel.has_lumen();
   const double h = so.dt_s;
+  const int rods = static_cast<int>(std::min(model.rods.size(), state.rods.size()));
   state.contact_count = 0;
   stats.wall_events = 0;
   stats.max_wall_force_N = 0.0;
-  for (size_t r = 0; r < model.rods.size() && r < state.rods.size(); ++r) {
+  stats.coaxial_contacts = 0;
+  const InstrumentInput none{};
+  auto input_of = [&](int r) -> const InstrumentInput& {
+    return r < static_cast<int>(inputs.instruments.size()) ? inputs.instruments[r] : none;
+  };
+  // the instrument running inside rod r, or -1 (run_inside allows at most one)
+  auto inner_of = [&](int r) {
+    for (int k = 0; k < rods; ++k)
+      if (model.rods[k].inside == r) return k;
+    return -1;
+  };
+  auto context = [&](int r) {
+    const RodModel& m = model.rods[r];
+    const RodState& rs = state.rods[r];
+    const InstrumentInput& in = input_of(r);
+    StepContext cx{&m, &model.contact, &vessel, walls,
+                   so.quasi_static ? 0.0 : inertia_factor(so.integrator, rs.has_history) / (h * h),
+                   so.damping && !so.quasi_static ? 1.0 / h : 0.0, in.tip_force_N, in.tip_torque_Nmm,
+                   so.exact_hessian ? RodHessianMode::kExact : RodHessianMode::kGaussNewton};
+    if (m.inside >= 0 && m.inside < rods) cx.outer = &state.rods[m.inside];
+    const int k = inner_of(r);
+    if (k >= 0) cx.inner = &state.rods[k];
+    return cx;
+  };
+  // 1. the proximal ends move; the material slides along each rod's current line by the depth
+  // change (the Newton loop starts from there; q_prev keeps where each material node was); nodes
+  // enter or leave at the sheath
+  for (int r = 0; r < rods; ++r) {
     const RodModel& m = model.rods[r];
     RodState& rs = state.rods[r];
-    const InstrumentInput none{};
-    const InstrumentInput& in = r < inputs.instruments.size() ? inputs.instruments[r] : none;
     const double depth_before = rs.depth_mm;
-    limited |= apply_inputs(m, so, in, rs);
-    // the material slides along the rod's current line by the depth change: the Newton loop
-    // starts from there (q_prev keeps where each material node was)
+    limited |= apply_inputs(m, so, input_of(r), rs);
     rs.q_prev.head(4 * rs.n - 1) = rs.q.head(4 * rs.n - 1);
     slide_along(rs, rs.depth_mm - depth_before);
-    // nodes enter or leave at the sheath
     while (want_insert(m, rs)) {
       if (rs.n >= m.capacity_nodes) {
         ++stats.pool_full_steps;
@@ -906,50 +1416,139 @@ void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs&
     while (want_remove(m, rs)) remove_node(m, rs);
     set_tail_arc_lengths(m, rs);
     refresh_from(m, rs, rs.n - 3);
-    const int size = 4 * rs.n - 1;
-    StepContext cx{&m, &model.contact, &vessel, walls,
-                   so.quasi_static ? 0.0 : inertia_factor(so.integrator, rs.has_history) / (h * h),
-                   so.damping && !so.quasi_static ? 1.0 / h : 0.0, in.tip_force_N, in.tip_torque_Nmm,
-                   so.exact_hessian ? RodHessianMode::kExact : RodHessianMode::kGaussNewton};
-    bool ok = true;
+    rs.step_failed = false;
+    rs.step_residual_N = 0.0;
+  }
+  // 2. coaxial links (which inner points lie inside their outer), then the wall contact sets
+  for (int r = 0; r < rods; ++r) {
+    const int o = model.rods[r].inside;
+    if (o < 0 || o >= rods) continue;
+    begin_links(model.rods[o], state.rods[r], state.rods[o]);
+    project_links(model.rods[r], model.rods[o], state.rods[r], state.rods[o]);
+  }
+  for (int r = 0; r < rods; ++r) {
+    if (!walls) break;
     try {
-      if (walls) update_contact_set(cx, rs);
-      ok = solve_rod(model, cx, rs, stats);
-      if (ok && walls) finish_contacts(cx, rs);
+      update_contact_set(context(r), state.rods[r]);
     } catch (const std::exception&) {
-      ok = false;
+      state.rods[r].step_failed = true;
     }
-    if (!ok) {
+  }
+  // 3. the solves: each rod alone, or a coaxial pair together in one banded system (block
+  // Gauss-Seidel sweeps between the two when that system's band would be too wide)
+  for (int r = 0; r < rods; ++r) {
+    RodState& rs = state.rods[r];
+    if (model.rods[r].inside >= 0 && model.rods[r].inside < rods) continue;  // solved with its outer
+    const int k = inner_of(r);
+    try {
+      if (k < 0) {
+        if (!rs.step_failed && !newton_solve(model, context(r), rs, stats.newton_iterations, rs.step_residual_N))
+          rs.step_failed = true;
+        continue;
+      }
+      RodState& in = state.rods[k];
+      if (rs.step_failed || in.step_failed) {
+        rs.step_failed = in.step_failed = true;
+        continue;
+      }
+      const int bw = order_pair(so.coaxial_max_bandwidth, in, rs);
+      if (bw >= 0) {
+        StepContext co = context(r);
+        co.outer_side_energy = false;
+        double residual = 0.0;
+        if (!pair_newton(model, context(k), co, in, rs, bw, stats.newton_iterations, residual))
+          rs.step_failed = in.step_failed = true;
+        rs.step_residual_N = in.step_residual_N = residual;
+      } else {
+        ++stats.coaxial_fallback_steps;
+        for (int sweep = 0; sweep < so.coaxial_sweeps && !rs.step_failed && !in.step_failed; ++sweep) {
+          if (sweep > 0) project_links(model.rods[k], model.rods[r], in, rs);
+          if (!newton_solve(model, context(k), in, stats.newton_iterations, in.step_residual_N)) in.step_failed = true;
+          if (!in.step_failed && !newton_solve(model, context(r), rs, stats.newton_iterations, rs.step_residual_N))
+            rs.step_failed = true;
+        }
+        if (rs.step_failed || in.step_failed) rs.step_failed = in.step_failed = true;
+      }
+    } catch (const std::exception&) {
+      rs.step_failed = true;
+      if (k >= 0) state.rods[k].step_failed = true;
+    }
+  }
+  // 4. rates, reactions, the friction return maps; a failed rod rolls back
+  for (int r = 0; r < rods; ++r) {
+    const RodModel& m = model.rods[r];
+    RodState& rs = state.rods[r];
+    const int size = 4 * rs.n - 1;
+    if (!rs.step_failed) {
+      try {
+        const StepContext cx = context(r);
+        finish_rod(model, cx, rs);
+        if (walls) finish_contacts(cx, rs);
+        if (m.inside >= 0 && m.inside < rods) finish_links(model.contact, rs, state.rods[m.inside]);
+      } catch (const std::exception&) {
+        rs.step_failed = true;
+      }
+    }
+    if (rs.step_failed) {
       // roll back: the rod stays where it was, at rest
       ++stats.solver_failures;
       rs.q.head(size) = rs.q_prev.head(size);
       rs.v.head(size).setZero();
       rs.has_history = false;
       for (ContactSlot& s : rs.slots) s = ContactSlot{};
+      for (CoaxialLink& l : rs.links) l = CoaxialLink{};
+    } else {
+      stats.residual_N = std::max(stats.residual_N, rs.step_residual_N);
+      if (rs.step_residual_N > so.force_tolerance_N) ++stats.unconverged_steps;
     }
-    // outputs
     rs.tip_mm = rs.q.segment<3>(0);
     rs.tip_direction = (rs.q.segment<3>(0) - rs.q.segment<3>(4)).normalized();
-    if (walls) {
-      for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
-        const ContactSlot& slot = rs.slots[sl];
-        if (!slot.active || !(slot.normal_force_N > 0.0)) continue;
-        if (state.contact_count >= static_cast<int>(state.contacts.size())) break;
-        RodContact& c = state.contacts[state.contact_count++];
-        const PointRef pr = point_of_slot(sl);
-        c.rod = static_cast<int>(r);
-        c.s_mm = slot_arc(rs, sl);
-        c.point_mm = point_pos(rs.q, pr);
-        c.normal = slot.normal;
-        c.normal_force_N = slot.normal_force_N;
-        c.friction_force_N = slot.friction_force_N;
-        c.sliding = slot.sliding;
-        stats.max_wall_force_N = std::max(stats.max_wall_force_N, c.normal_force_N);
-        if (c.normal_force_N > model.contact.event_force_N) ++stats.wall_events;
-      }
+  }
+  // 5. the contact list: wall contacts, then inner points pressing on their outer's lumen
+  for (int r = 0; r < rods && walls; ++r) {
+    const RodState& rs = state.rods[r];
+    for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
+      const ContactSlot& slot = rs.slots[sl];
+      if (!slot.active || !(slot.normal_force_N > 0.0)) continue;
+      if (state.contact_count >= static_cast<int>(state.contacts.size())) break;
+      RodContact& c = state.contacts[state.contact_count++];
+      const PointRef pr = point_of_slot(sl);
+      c.rod = r;
+      c.with = -1;
+      c.s_mm = slot_arc(rs, sl);
+      c.point_mm = point_pos(rs.q, pr);
+      c.normal = slot.normal;
+      c.normal_force_N = slot.normal_force_N;
+      c.friction_force_N = slot.friction_force_N;
+      c.sliding = slot.sliding;
+      stats.max_wall_force_N = std::max(stats.max_wall_force_N, c.normal_force_N);
+      if (c.normal_force_N > model.contact.event_force_N) ++stats.wall_events;
     }
   }
   stats.contacts = state.contact_count;
+  for (int r = 0; r < rods; ++r) {
+    const RodState& rs = state.rods[r];
+    const int o = model.rods[r].inside;
+    if (o < 0 || o >= rods) continue;
+    const RodState& out = state.rods[o];
+    for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
+      const CoaxialLink& L = rs.links[sl];
+      if (!L.inside || !(L.normal_force_N > 0.0)) continue;
+      ++stats.coaxial_contacts;
+      if (state.contact_count >= static_cast<int>(state.contacts.size())) continue;
+      RodContact& c = state.contacts[state.contact_count++];
+      c.rod = r;
+      c.with = o;
+      c.s_mm = slot_arc(rs, sl);
+      c.point_mm = point_pos(rs.q, point_of_slot(sl));
+      const Vector3d w = c.point_mm - edge_point(out.q, L.edge, L.t);
+      const Vector3d radial = w - L.axis.dot(w) * L.axis;
+      c.normal = radial.norm() > 0.0 ? Vector3d(-radial.normalized()) : Vector3d::Zero();
+      c.normal_force_N = L.normal_force_N;
+      c.friction_force_N = L.friction_force_N * L.axis;
+      c.sliding = L.sliding;
+    }
+  }
   if (limited) ++stats.rate_limited_steps;
   state.time_s += h;
   ++state.steps;

@@ -43,7 +43,8 @@ void register_verify(CLI::App& app) {
     std::string name;
     bool json = false;
     double length_mm = NAN, ei = NAN, gj = NAN, tip_force_N = NAN, torque_Nmm = NAN, bend_deg = NAN, bend_radius_mm = NAN,
-           mu = NAN, back_tension_N = NAN, angle_deg = NAN, tube_radius_mm = NAN;
+           mu = NAN, back_tension_N = NAN, angle_deg = NAN, tube_radius_mm = NAN, catheter_ei = NAN, wire_ei = NAN,
+           curve_length_mm = NAN, catheter_depth_mm = NAN, wire_beyond_mm = NAN, clearance_mm = NAN;
     int elements = 0;
     std::string shape;
   };
@@ -55,8 +56,11 @@ void register_verify(CLI::App& app) {
       "--tip-force-N [--elements]: tip_deflection_mm, tip_x_mm, tip_y_mm; clamped along x, dead load along y); torsion "
       "(--length-mm --gj --torque-Nmm [--elements]: twist_rad); capstan (--bend-deg --bend-radius-mm --mu "
       "--back-tension-N [--tube-radius-mm]: pull_force_N while pulled back through a rigid curved tube); tip-rest "
-      "(--shape angled --angle-deg --length-mm: tip_angle_deg). Unset parameters take the case's defaults.");
-  sub->add_option("--case", a->name, "cantilever, torsion, capstan or tip-rest")->required();
+      "(--shape angled --angle-deg --length-mm: tip_angle_deg); coaxial-straighten (--catheter-ei --wire-ei --angle-deg "
+      "--curve-length-mm [--catheter-depth-mm --wire-beyond-mm --clearance-mm]: tip_angle_before_deg and "
+      "tip_angle_after_deg of a curved catheter before and after a straight wire is advanced through its curve). Unset "
+      "parameters take the case's defaults.");
+  sub->add_option("--case", a->name, "cantilever, torsion, capstan, tip-rest or coaxial-straighten")->required();
   sub->add_option("--length-mm", a->length_mm, "rod length (cantilever, torsion) or bend length (tip-rest), mm");
   sub->add_option("--ei", a->ei, "bending stiffness, N mm^2 (cantilever)");
   sub->add_option("--gj", a->gj, "torsional stiffness, N mm^2 (torsion)");
@@ -69,17 +73,25 @@ void register_verify(CLI::App& app) {
   sub->add_option("--back-tension-N", a->back_tension_N, "dead tension on the rod's tip, N (capstan)");
   sub->add_option("--tube-radius-mm", a->tube_radius_mm, "tube radius, mm (capstan)");
   sub->add_option("--shape", a->shape, "rest shape: angled (tip-rest)");
-  sub->add_option("--angle-deg", a->angle_deg, "tip angle, degrees (tip-rest)");
+  sub->add_option("--angle-deg", a->angle_deg, "tip angle, degrees (tip-rest), or the catheter curve's turning angle (coaxial-straighten)");
+  sub->add_option("--catheter-ei", a->catheter_ei, "the catheter's bending stiffness, N mm^2 (coaxial-straighten)");
+  sub->add_option("--wire-ei", a->wire_ei, "the wire's bending stiffness, N mm^2 (coaxial-straighten)");
+  sub->add_option("--curve-length-mm", a->curve_length_mm, "length of the catheter's distal curve, mm (coaxial-straighten)");
+  sub->add_option("--catheter-depth-mm", a->catheter_depth_mm, "catheter inserted, mm (coaxial-straighten)");
+  sub->add_option("--wire-beyond-mm", a->wire_beyond_mm, "how far the wire ends past the catheter's tip, mm (coaxial-straighten)");
+  sub->add_option("--clearance-mm", a->clearance_mm, "radial play of the wire in the lumen, mm (coaxial-straighten)");
   sub->add_flag("--json", a->json, "print JSON");
   sub->callback([a, sub] {
     static const std::map<std::string, std::set<std::string>> allowed = {
         {"cantilever", {"--length-mm", "--ei", "--tip-force-N", "--elements"}},
         {"torsion", {"--length-mm", "--gj", "--torque-Nmm", "--elements"}},
         {"capstan", {"--bend-deg", "--bend-radius-mm", "--mu", "--back-tension-N", "--tube-radius-mm"}},
-        {"tip-rest", {"--shape", "--angle-deg", "--length-mm"}}};
+        {"tip-rest", {"--shape", "--angle-deg", "--length-mm"}},
+        {"coaxial-straighten", {"--catheter-ei", "--wire-ei", "--angle-deg", "--curve-length-mm", "--catheter-depth-mm",
+                                "--wire-beyond-mm", "--clearance-mm"}}};
     const auto it = allowed.find(a->name);
     if (it == allowed.end())
-      throw InputError("--case", "\"" + a->name + "\" is not a case: accepted cantilever, torsion, capstan, tip-rest");
+      throw InputError("--case", "\"" + a->name + "\" is not a case: accepted cantilever, torsion, capstan, tip-rest, coaxial-straighten");
     for (const CLI::Option* o : sub->get_options()) {
       const std::string name = o->get_name();
       if (o->count() == 0 || name == "--case" || name == "--json" || name == "--help") continue;
@@ -111,6 +123,16 @@ void register_verify(CLI::App& app) {
       set(c.back_tension_N, a->back_tension_N);
       set(c.tube_radius_mm, a->tube_radius_mm);
       r = verify_capstan(c);
+    } else if (a->name == "coaxial-straighten") {
+      CoaxialStraightenCase c;
+      set(c.catheter_ei_Nmm2, a->catheter_ei);
+      set(c.wire_ei_Nmm2, a->wire_ei);
+      set(c.angle_deg, a->angle_deg);
+      set(c.curve_length_mm, a->curve_length_mm);
+      set(c.catheter_depth_mm, a->catheter_depth_mm);
+      set(c.wire_beyond_mm, a->wire_beyond_mm);
+      set(c.clearance_mm, a->clearance_mm);
+      r = verify_coaxial_straighten(c);
     } else {
       TipRestCase c;
       if (!a->shape.empty()) c.shape = a->shape;
@@ -168,17 +190,16 @@ void register_bench(CLI::App& app) {
   CLI::App* sub = bench->add_subcommand(
       "catheter",
       "Time the instrument step (one core, 1 ms steps) for a guidewire of --nodes nodes (1 mm elements) pushed and "
-      "twisted inside a winding tube whose surface has at least --triangles triangles, pressing on its wall. Prints "
-      "step_ms_median, step_ms_p99, nodes and contacts per step.");
+      "twisted inside a winding tube whose surface has at least --triangles triangles, pressing on its wall; with "
+      "--coaxial the wire runs inside a 5F catheter of as many nodes, both pushed and pulled, the wire leading by 20 mm "
+      "and sliding in the catheter. Prints step_ms_median, step_ms_p99, nodes and contacts per step.");
   sub->add_option("--nodes", a->nodes, "nodes per instrument (1 mm apart)")->check(CLI::Range(16, 4000));
   sub->add_option("--triangles", a->triangles, "lower bound on the lumen surface's triangles")->check(CLI::Range(1000, 2000000));
   sub->add_option("--steps", a->steps, "timed steps")->check(CLI::Range(10, 1000000));
   sub->add_option("--newton", a->iterations, "Newton iterations per step at most")->check(CLI::Range(1, 100));
-  sub->add_flag("--coaxial", a->coaxial, "a guidewire inside a catheter (not built yet)");
+  sub->add_flag("--coaxial", a->coaxial, "a guidewire inside a catheter, --nodes each");
   sub->add_flag("--json", a->json, "print JSON");
   sub->callback([a] {
-    if (a->coaxial)
-      throw InputError("--coaxial", "coaxial instruments are not built yet (issue 7 is open): run without it");
     // the tube: long enough for the wire, fine enough for the asked surface size
     const double length = a->nodes + 60.0, radius = 3.0;
     double spacing = 0.5;
@@ -203,31 +224,43 @@ void register_bench(CLI::App& app) {
     d.fine_length_mm = 5000.0;
     d.proximal_element_mm = 1.0;
     d.max_nodes = a->nodes + 8;
-    model.rods.push_back(make_rod_model(uniform_instrument(a->nodes + 200.0, 98.0, 74.0, 0.89, 2e-3, 1e-8, "hydrophilic"), sh, d));
+    const InstrumentSpec wire = uniform_instrument(a->nodes + 200.0, 98.0, 74.0, 0.89, 2e-3, 1e-8, "hydrophilic");
+    // the coaxial pair: a 5F braided catheter (EI 269 N mm^2, lumen 0.965 mm) holding the wire
+    const InstrumentSpec catheter = uniform_instrument(a->nodes + 200.0, 269.0, 192.0, 1.667, 2.03e-3, 1e-8, "none", 0.0, 0.0, 0.965);
+    if (a->coaxial) model.rods.push_back(make_rod_model(catheter, sh, d));
+    model.rods.push_back(make_rod_model(wire, sh, d));
+    const int w = a->coaxial ? 1 : 0;
+    if (a->coaxial) run_inside(model, 1, 0);
     model.solver.max_newton_iterations = a->iterations;
     const double depth = a->nodes - 1.5;
-    SimState st = init_state(model, {depth});
+    SimState st = a->coaxial ? init_state(model, {depth - 20.0, depth}) : init_state(model, {depth});
     std::vector<Vector3d> path;
     const double k = 2.0 * M_PI / 80.0;
     for (double x = 0.0; x <= length; x += 0.25) path.push_back(Vector3d(x, 6.0 * std::sin(k * x), 0.0));
-    place_rod_along(model, st, 0, path);
+    for (int r = 0; r < static_cast<int>(model.rods.size()); ++r) place_rod_along(model, st, r, path);
     Inputs in;
-    in.instruments.resize(1);
-    in.instruments[0].depth_mode = InstrumentInput::Mode::kVelocity;
-    in.instruments[0].roll_mode = InstrumentInput::Mode::kVelocity;
-    // settle, then time: push and pull at up to 20 mm/s, roll at up to 3 rad/s
+    in.instruments.resize(model.rods.size());
+    for (InstrumentInput& i : in.instruments) {
+      i.depth_mode = InstrumentInput::Mode::kVelocity;
+      i.roll_mode = InstrumentInput::Mode::kVelocity;
+    }
+    // settle, then time: push and pull at up to 20 mm/s, roll the wire at up to 3 rad/s; the
+    // catheter moves with the wire, the wire slides in it by up to 5 mm/s more
     for (int s = 0; s < 100; ++s) step(model, vessel, in, st);
     std::vector<double> ms;
     ms.reserve(a->steps);
-    double contacts = 0.0, nodes = 0.0, iterations = 0.0, residual = 0.0;
+    double contacts = 0.0, coaxial_contacts = 0.0, nodes = 0.0, iterations = 0.0, residual = 0.0;
     for (int s = 0; s < a->steps; ++s) {
-      in.instruments[0].depth_speed_mm_per_s = 20.0 * std::sin(2.0 * M_PI * s / 1000.0);
-      in.instruments[0].roll_speed_rad_per_s = 3.0 * std::sin(2.0 * M_PI * s / 700.0);
+      const double push = 20.0 * std::sin(2.0 * M_PI * s / 1000.0);
+      in.instruments[w].depth_speed_mm_per_s = push + (a->coaxial ? 5.0 * std::sin(2.0 * M_PI * s / 400.0) : 0.0);
+      in.instruments[w].roll_speed_rad_per_s = 3.0 * std::sin(2.0 * M_PI * s / 700.0);
+      if (a->coaxial) in.instruments[0].depth_speed_mm_per_s = push;
       const auto t0 = std::chrono::steady_clock::now();
       step(model, vessel, in, st);
       ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       contacts += st.stats.contacts;
-      nodes += st.rods[0].n - 2;
+      coaxial_contacts += st.stats.coaxial_contacts;
+      for (const RodState& rs : st.rods) nodes += rs.n - 2;
       iterations += st.stats.newton_iterations;
       residual = std::max(residual, st.stats.residual_N);
     }
@@ -237,12 +270,13 @@ void register_bench(CLI::App& app) {
               {"step_ms_p99", p99},
               {"nodes", nodes / a->steps},
               {"contacts_per_step", contacts / a->steps},
+              {"coaxial_contacts_per_step", coaxial_contacts / a->steps},
               {"newton_iterations_per_step", iterations / a->steps},
               {"largest_residual_N", residual},
               {"unconverged_steps", st.stats.unconverged_steps},
               {"solver_failures", st.stats.solver_failures},
               {"surface_triangles", tris},
-              {"instruments", 1},
+              {"instruments", model.rods.size()},
               {"steps", a->steps}};
     if (a->json)
       std::cout << j.dump(2) << "\n";

@@ -11,7 +11,7 @@ namespace vasculab {
 
 namespace {
 
-const char kMagic[] = "vasculab-simstate 1\n";
+const char kMagic[] = "vasculab-simstate 2\n";
 constexpr size_t kMagicSize = sizeof(kMagic) - 1;
 constexpr size_t kHashSize = 64;  // hex SHA-256
 
@@ -29,6 +29,23 @@ void slot_fields(Io& io, Slot& sl) {
   io.vec(sl.friction_force_N);
 }
 
+// a coaxial link's fields
+template <class Io, class Link>
+void link_fields(Io& io, Link& l) {
+  io.value(l.inside);
+  io.value(l.edge);
+  io.value(l.t);
+  io.vec(l.axis);
+  io.value(l.clearance_mm);
+  io.value(l.anchored);
+  io.value(l.anchor_s_mm);
+  io.value(l.anchor_edge);
+  io.value(l.anchor_t);
+  io.value(l.sliding);
+  io.value(l.normal_force_N);
+  io.value(l.friction_force_N);
+}
+
 // one pass over every field, for writing and for reading (the same order both ways)
 template <class Io>
 void fields(Io& io, SimState& s) {
@@ -41,7 +58,9 @@ void fields(Io& io, SimState& s) {
   io.value(st.solver_failures);
   io.value(st.rate_limited_steps);
   io.value(st.pool_full_steps);
+  io.value(st.coaxial_fallback_steps);
   io.value(st.contacts);
+  io.value(st.coaxial_contacts);
   io.value(st.wall_events);
   io.value(st.max_wall_force_N);
   io.value(s.contact_count);
@@ -49,6 +68,7 @@ void fields(Io& io, SimState& s) {
   for (int c = 0; c < s.contact_count; ++c) {
     RodContact& k = s.contacts[c];
     io.value(k.rod);
+    io.value(k.with);
     io.value(k.s_mm);
     io.vec(k.point_mm);
     io.vec(k.normal);
@@ -78,6 +98,7 @@ void fields(Io& io, SimState& s) {
     io.list(r.angle_inertia, n - 1);
     io.list(r.node_drag, n);
     io.list(r.slots, 2 * n);
+    io.list(r.links, 2 * n);
     io.value(r.axial_force_N);
     io.value(r.torque_Nmm);
     io.vec(r.tip_mm);
@@ -100,6 +121,7 @@ struct Writer {
   void count(int, size_t, const char*) {}
   void nodes(const RodState&) {}
   void item(const ContactSlot& sl) { slot_fields(*this, sl); }
+  void item(const CoaxialLink& l) { link_fields(*this, l); }
   void item(const Eigen::Vector3d& v) { vec(v); }
   void item(const Eigen::Vector2d& v) { vec(v); }
   void item(double v) { value(v); }
@@ -145,6 +167,7 @@ struct Reader {
                                     " nodes: this model's pool holds 3 to " + std::to_string(cap));
   }
   void item(ContactSlot& sl) { slot_fields(*this, sl); }
+  void item(CoaxialLink& l) { link_fields(*this, l); }
   void item(Eigen::Vector3d& v) { vec(v); }
   void item(Eigen::Vector2d& v) { vec(v); }
   void item(double& v) { value(v); }
@@ -169,7 +192,7 @@ std::string save_state(const SimState& state) {
 
 void restore_state(const InstrumentModel& model, const std::string& bytes, SimState& state) {
   if (bytes.size() < kMagicSize + kHashSize || bytes.compare(0, kMagicSize, kMagic) != 0)
-    throw InputError("state", "is not a saved simulation state (it does not start with \"vasculab-simstate 1\")");
+    throw InputError("state", "is not a saved simulation state (it does not start with \"vasculab-simstate 2\")");
   const size_t end = bytes.size() - kHashSize;
   if (sha256_hex(bytes.substr(0, end)) != bytes.substr(end))
     throw InputError("state", "is corrupted: its SHA-256 does not match its contents");

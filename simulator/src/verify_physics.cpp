@@ -92,7 +92,7 @@ double VerifyResult::value(const std::string& name) const {
 }
 
 InstrumentSpec uniform_instrument(double length_mm, double ei, double gj, double od, double mass, double drag,
-                                  const std::string& coating, double tip_angle_deg, double tip_length_mm) {
+                                  const std::string& coating, double tip_angle_deg, double tip_length_mm, double inner_diameter_mm) {
   std::string shape = "{\"kind\": \"straight\"}";
   if (tip_angle_deg != 0.0)
     shape = "{\"kind\": \"angled\", \"angle_deg\": " + num(tip_angle_deg) + ", \"length_mm\": " + num(tip_length_mm) + "}";
@@ -101,7 +101,7 @@ InstrumentSpec uniform_instrument(double length_mm, double ei, double gj, double
                            num(length_mm) + ", \"sections\": [{\"length_mm\": " + num(length_mm) + ", \"ei_Nmm2\": " + num(ei) +
                            ", \"gj_Nmm2\": " + num(gj) + ", \"mass_per_length_g_per_mm\": " + num(mass) +
                            ", \"internal_damping_s\": 0, \"fluid_drag_Ns_per_mm2\": " + num(drag) +
-                           ", \"outer_diameter_mm\": " + num(od) + ", \"inner_diameter_mm\": 0, \"radio_opaque\": true, "
+                           ", \"outer_diameter_mm\": " + num(od) + ", \"inner_diameter_mm\": " + num(inner_diameter_mm) + ", \"radio_opaque\": true, "
                            "\"coating\": \"" + coating + "\"}], \"rest_shape\": " + shape +
                            ", \"marker_bands\": [], \"axial\": {\"model\": \"inextensible\"}, \"source_notes\": \"test\"}";
   return parse_instrument(json, "uniform instrument");
@@ -270,6 +270,78 @@ VerifyResult verify_capstan(const CapstanCase& c) {
   r.steps += 500;
   r.settled = settled && st.stats.solver_failures == 0;
   r.values = {{"pull_force_N", sum / count}, {"back_tension_N", c.back_tension_N}, {"contacts", double(st.stats.contacts)}};
+  return r;
+}
+
+VerifyResult verify_coaxial_straighten(const CoaxialStraightenCase& c) {
+  require(c.catheter_ei_Nmm2 > 0.0 && c.catheter_ei_Nmm2 <= 1e5, "--catheter-ei", num(c.catheter_ei_Nmm2) + ": accepted (0, 1e5] N mm^2");
+  require(c.wire_ei_Nmm2 > 0.0 && c.wire_ei_Nmm2 <= 1e5, "--wire-ei", num(c.wire_ei_Nmm2) + ": accepted (0, 1e5] N mm^2");
+  require(c.angle_deg > 0.0 && c.angle_deg <= 120.0, "--angle-deg", num(c.angle_deg) + ": accepted (0, 120]");
+  require(c.curve_length_mm >= 5.0 && c.curve_length_mm <= 60.0, "--curve-length-mm", num(c.curve_length_mm) + ": accepted 5 to 60 mm");
+  require(c.catheter_depth_mm >= c.curve_length_mm + 30.0 && c.catheter_depth_mm <= 300.0, "--catheter-depth-mm",
+          num(c.catheter_depth_mm) + ": accepted the curve length + 30 mm (" + num(c.curve_length_mm + 30.0) + ") to 300 mm");
+  require(c.wire_beyond_mm >= 0.0 && c.wire_beyond_mm <= 50.0, "--wire-beyond-mm", num(c.wire_beyond_mm) + ": accepted 0 to 50 mm");
+  require(c.clearance_mm >= 0.005 && c.clearance_mm <= 0.5, "--clearance-mm", num(c.clearance_mm) + ": accepted 0.005 to 0.5 mm");
+  const double wire_od = 0.889, extra = 60.0;
+  const double cath_len = c.catheter_depth_mm + extra, wire_len = c.catheter_depth_mm + c.wire_beyond_mm + extra;
+  InstrumentModel model;
+  Sheath sh;
+  sh.direction = Vector3d(1, 0, 0);
+  sh.bend_towards = Vector3d(0, 1, 0);
+  RodDiscretisation d;
+  d.tip_element_mm = 1.0;
+  d.fine_length_mm = wire_len;
+  d.proximal_element_mm = 1.0;
+  model.rods.push_back(make_rod_model(uniform_instrument(cath_len, c.catheter_ei_Nmm2, 0.8 * c.catheter_ei_Nmm2, 1.667, 2e-3, 1e-6,
+                                                         "none", c.angle_deg, c.curve_length_mm, wire_od + 2.0 * c.clearance_mm),
+                                      sh, d));
+  model.rods.push_back(make_rod_model(uniform_instrument(wire_len, c.wire_ei_Nmm2, 0.8 * c.wire_ei_Nmm2, wire_od), sh, d));
+  run_inside(model, 1, 0);
+  model.contact.enabled = false;
+  model.solver.quasi_static = true;
+  model.solver.max_newton_iterations = 30;
+  model.solver.force_tolerance_N = 1e-8;
+  model.solver.coaxial_sweeps = 3;
+  const double wire_start = c.catheter_depth_mm - c.curve_length_mm - 20.0;
+  SimState st = init_state(model, {c.catheter_depth_mm, wire_start});
+  Inputs in;
+  in.instruments.resize(2);
+  in.instruments[0].depth_mm = c.catheter_depth_mm;
+  in.instruments[1].depth_mm = wire_start;
+  // steps until neither tip moves (3 steps in a row) or max_steps
+  auto rest = [&](int max_steps, bool& settled) {
+    int quiet = 0;
+    settled = false;
+    for (int s = 0; s < max_steps; ++s) {
+      const Vector3d a = st.rods[0].tip_mm, b = st.rods[1].tip_mm;
+      step(model, VesselModel(), in, st);
+      const double moved = (st.rods[0].tip_mm - a).norm() + (st.rods[1].tip_mm - b).norm();
+      quiet = moved < 1e-7 ? quiet + 1 : 0;
+      if (quiet >= 3) {
+        settled = true;
+        return s + 1;
+      }
+    }
+    return max_steps;
+  };
+  auto tip_angle_deg = [&](int r) {
+    return std::acos(std::clamp(st.rods[r].tip_direction.dot(sh.direction), -1.0, 1.0)) * 180.0 / kPi;
+  };
+  VerifyResult r;
+  r.case_name = "coaxial-straighten";
+  bool settled_before = false, settled_after = false;
+  r.steps = rest(3000, settled_before);
+  const double before = tip_angle_deg(0);
+  // advance the wire (1 mm per step at most: the solver's rate limit) and let it settle
+  in.instruments[1].depth_mm = c.catheter_depth_mm + c.wire_beyond_mm;
+  const int advance = static_cast<int>(std::ceil(in.instruments[1].depth_mm - wire_start)) + 1;
+  for (int s = 0; s < advance; ++s) step(model, VesselModel(), in, st);
+  r.steps += advance + rest(3000, settled_after);
+  r.settled = settled_before && settled_after && st.stats.solver_failures == 0;
+  r.values = {{"tip_angle_before_deg", before},
+              {"tip_angle_after_deg", tip_angle_deg(0)},
+              {"wire_tip_angle_after_deg", tip_angle_deg(1)},
+              {"wire_depth_mm", st.rods[1].depth_mm}};
   return r;
 }
 

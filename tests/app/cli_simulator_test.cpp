@@ -40,18 +40,42 @@ TEST(CliVerifyPhysics, UnknownCasesAndForeignParametersAreRefused) {
   EXPECT_NE(r.err.find("--ei"), std::string::npos) << r.err;
 }
 
-TEST(CliBenchCatheter, ReportsItsFiguresAndRefusesCoaxialForNow) {
+TEST(CliBenchCatheter, ReportsItsFiguresForOneWireAndACoaxialPair) {
   auto r = run_vasculab("bench catheter --nodes 32 --steps 20 --triangles 5000 --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  const auto j = nlohmann::json::parse(r.out);
+  auto j = nlohmann::json::parse(r.out);
   for (const char* k : {"step_ms_median", "step_ms_p99", "nodes", "contacts_per_step", "surface_triangles"})
     EXPECT_TRUE(j.contains(k)) << k;
   EXPECT_GE(j["surface_triangles"].get<double>(), 5000);
   EXPECT_GT(j["nodes"].get<double>(), 25);
   EXPECT_EQ(j["solver_failures"].get<int>(), 0);
-  r = run_vasculab("bench catheter --coaxial");
+  EXPECT_EQ(j["instruments"].get<int>(), 1);
+  r = run_vasculab("bench catheter --coaxial --nodes 48 --steps 20 --triangles 5000 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["instruments"].get<int>(), 2);
+  EXPECT_GT(j["nodes"].get<double>(), 2 * 48 - 30);  // the catheter is 20 mm shorter
+  EXPECT_EQ(j["solver_failures"].get<int>(), 0);
+  r = run_vasculab("bench catheter --nodes 3");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("--coaxial"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--nodes"), std::string::npos) << r.err;
+}
+
+TEST(CliVerifyPhysics, CoaxialStraightenReportsBothAngles) {
+  const auto r = run_vasculab(
+      "verify physics --case coaxial-straighten --catheter-ei 100 --wire-ei 900 --angle-deg 40 --curve-length-mm 20 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["case"], "coaxial-straighten");
+  EXPECT_NEAR(j["values"]["tip_angle_before_deg"].get<double>(), 40.0, 1.0);
+  // the composite beam: 40 * 100 / (100 + 900), where the wire leaves the tip; the catheter's
+  // tip edge may tilt further within the 0.01 mm play (2 * 0.01 rad over its 1 mm tip edge)
+  EXPECT_NEAR(j["values"]["wire_tip_angle_after_deg"].get<double>(), 4.0, 0.4);
+  EXPECT_GT(j["values"]["tip_angle_after_deg"].get<double>(), 3.6);
+  EXPECT_LT(j["values"]["tip_angle_after_deg"].get<double>(), 4.4 + 1.15);
+  const auto bad = run_vasculab("verify physics --case coaxial-straighten --clearance-mm 2");
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.err.find("--clearance-mm"), std::string::npos) << bad.err;
 }
 
 }  // namespace

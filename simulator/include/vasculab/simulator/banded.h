@@ -26,6 +26,9 @@ class BandedLdlt {
   /// keeping the storage: a rod whose node count changes as it is inserted reuses one matrix.
   /// The bandwidth becomes min(constructor's bandwidth, n - 1). Allocates nothing.
   void resize(int n);
+  /// As resize(n), with `bandwidth` sub-diagonals (0 <= bandwidth <= the constructor's, checked):
+  /// a matrix whose band changes from one use to the next keeps one storage. Allocates nothing.
+  void resize(int n, int bandwidth);
 
   /// Sets every entry to zero (and forgets the factorisation).
   void set_zero();

@@ -53,6 +53,13 @@ struct ContactOptions {
   double mu_static[4] = {0.25, 0.05, 0.12, 0.15};
   double mu_kinetic[4] = {0.18, 0.03, 0.08, 0.10};
   bool enabled = true;  ///< false: no wall at all (instruments in free space)
+  /// coaxial instruments: the radial penalty on a point of the inner one that leaves the outer's
+  /// lumen (the same stiffening law as the wall), > 0
+  double coaxial_stiffness_N_per_mm = 200.0;
+  /// Coulomb coefficients between an inner instrument and the lumen of the outer one, static >=
+  /// kinetic >= 0 (estimates for a wire in a catheter's polymer lumen, scenarios/instruments/README.md)
+  double coaxial_mu_static = 0.10;
+  double coaxial_mu_kinetic = 0.07;
 };
 
 enum class Integrator {
@@ -74,6 +81,12 @@ struct SolverOptions {
   bool exact_hessian = true;
   /// after a full Newton step, take the next one with the same factorised matrix (a chord step)
   bool reuse_factorisation = true;
+  /// coaxial instruments are solved together, as one banded system whose band follows from how
+  /// their nodes interleave; when that band would exceed `coaxial_max_bandwidth` (very unequal
+  /// element lengths) the step falls back to this many block Gauss-Seidel sweeps (each a Newton
+  /// solve of one instrument with the other held), counted in StepStats::coaxial_fallback_steps
+  int coaxial_sweeps = 3;
+  int coaxial_max_bandwidth = 48;  ///< 12 to 200
   double max_insertion_speed_mm_per_s = 1000.0;  ///< inputs asking for more are rate-limited (flagged)
   double max_roll_speed_rad_per_s = 60.0;
 };
@@ -87,6 +100,7 @@ struct RodModel {
   double ghost_length_mm = 0.1;   ///< rest length of the sheath-to-ghost edge (a tenth of the tip element)
   double ea_N = 0;                ///< axial stiffness used (inextensible: 1e5 N)
   int capacity_nodes = 0;         ///< node pool, including the sheath and ghost nodes
+  int inside = -1;                ///< the instrument this one runs inside (a wire in a catheter), or -1: set by run_inside
 };
 
 /// The const model of a scene: its instruments, contact and solver settings.
@@ -100,6 +114,15 @@ struct InstrumentModel {
 /// naming the bad field), the sheath (InputError("sheath", ...) for a zero direction or a
 /// bend_towards parallel to it) and the pool size.
 RodModel make_rod_model(const InstrumentSpec& spec, const Sheath& sheath, const RodDiscretisation& disc = {});
+
+/// Makes instrument `inner` run inside instrument `outer` (a guidewire inside a catheter): it takes
+/// the outer's sheath, and the part of it within the outer's inserted length is held inside the
+/// outer's lumen (radial clearance (outer ID - inner OD) / 2) with friction between the two, each
+/// keeping its own nodes. One level only: the outer must not itself run inside another, and an
+/// instrument holds at most one inner (a microcatheter in a catheter takes no wire here).
+/// InputError("coaxial", ...) for an index out of range, an instrument inside itself, a chain,
+/// an outer without a lumen or an inner that does not fit its lumen.
+void run_inside(InstrumentModel& model, int inner, int outer);
 
 /// Checks contact and solver options; InputError("contact" / "solver", "<field>: ...") otherwise.
 void validate_options(const ContactOptions& contact, const SolverOptions& solver);
@@ -124,6 +147,7 @@ struct Inputs {
 /// A contact of one step (output).
 struct RodContact {
   int rod = 0;
+  int with = -1;                    ///< -1: the vessel wall; else the instrument whose lumen holds this point
   double s_mm = 0;                  ///< material arc length from the tip
   Eigen::Vector3d point_mm;         ///< on the rod's axis
   Eigen::Vector3d normal;           ///< unit, from the wall into the lumen
@@ -148,6 +172,24 @@ struct ContactSlot {
   Eigen::Vector3d friction_force_N = Eigen::Vector3d::Zero();  ///< wall on rod in the last step
 };
 
+/// One contact point's coupling to the outer instrument it runs inside (coaxial), parallel to the
+/// contact slots. The outer's lumen is a cylinder of radius `clearance_mm` about the outer's axis;
+/// friction acts along that axis through a stick anchor fixed in the outer's material.
+struct CoaxialLink {
+  bool inside = false;            ///< this step the point lies within the outer's inserted length
+  int edge = 0;                   ///< where the point projects on the outer's axis (this sweep): edge
+  double t = 0;                   ///<   and fraction along it
+  Eigen::Vector3d axis = Eigen::Vector3d::Zero();  ///< the outer's unit tangent there, towards its proximal end
+  double clearance_mm = 0;        ///< (outer's inner diameter - this point's outer diameter) / 2, > 0
+  bool anchored = false;          ///< a stick anchor is set
+  double anchor_s_mm = 0;         ///< the anchor: material arc length on the outer (from its tip)
+  int anchor_edge = 0;            ///< the anchor's edge and fraction on the outer (this step)
+  double anchor_t = 0;
+  bool sliding = false;
+  double normal_force_N = 0;      ///< outer on this point, radial, from the previous step (friction is lagged)
+  double friction_force_N = 0;    ///< outer on this point along `axis`, last step
+};
+
 /// The mutable state of one instrument. Buffers are sized once by init_state to the rod's pool.
 struct RodState {
   int n = 0;                     ///< active nodes, including the sheath and ghost nodes (>= 3)
@@ -162,12 +204,20 @@ struct RodState {
   std::vector<double> angle_inertia;///< rotational inertia per edge about its axis, N mm s^2
   std::vector<double> node_drag;    ///< fluid drag per node, N s / mm
   std::vector<ContactSlot> slots;   ///< 2 per node: the node (2 i) and the midpoint of edge i (2 i + 1)
+  std::vector<CoaxialLink> links;   ///< parallel to slots: the coupling to the outer instrument (RodModel::inside)
   // outputs of the last step
   double axial_force_N = 0, torque_Nmm = 0;
   Eigen::Vector3d tip_mm = Eigen::Vector3d::Zero(), tip_direction = Eigen::Vector3d::Zero();
   // work space (not part of the physical state)
   BandedLdlt hessian{1, 0};
   Eigen::VectorXd grad, dq, q_trial, q_hat;
+  // a coaxial pair is solved as one banded system (in the outer's state): both rods' free
+  // unknowns, node blocks ordered by distance from the sheath; pair_block: this rod's blocks there
+  BandedLdlt pair_hessian{1, 0};
+  Eigen::VectorXd pair_grad;
+  std::vector<int> pair_block;
+  bool step_failed = false;         ///< this step's solve failed (rolled back at its end)
+  double step_residual_N = 0;       ///< this step's last solve ended with this free force
 };
 
 /// Counters a session reads; `step` never throws, it counts.
@@ -178,8 +228,10 @@ struct StepStats {
   int64_t solver_failures = 0;     ///< steps that failed (degenerate rod) and were rolled back
   int64_t rate_limited_steps = 0;  ///< steps where an input asked for more than the speed limits
   int64_t pool_full_steps = 0;     ///< steps where insertion stopped at the node pool's end
+  int64_t coaxial_fallback_steps = 0;  ///< steps a coaxial pair was solved by Gauss-Seidel sweeps, not together
   int contacts = 0;                ///< last step
-  int wall_events = 0;             ///< last step: contacts above ContactOptions::event_force_N
+  int coaxial_contacts = 0;        ///< last step: points of inner instruments pressing on an outer one's lumen
+  int wall_events = 0;             ///< last step: wall contacts above ContactOptions::event_force_N
   double max_wall_force_N = 0;     ///< last step
 };
 
@@ -190,7 +242,7 @@ struct SimState {
   double time_s = 0;
   int64_t steps = 0;
   std::vector<RodState> rods;
-  std::vector<RodContact> contacts;  ///< the last step's, capacity preallocated; `contact_count` valid
+  std::vector<RodContact> contacts;  ///< the last step's (wall, then coaxial), capacity preallocated; `contact_count` valid
   int contact_count = 0;
   StepStats stats;
 };

@@ -10,7 +10,7 @@ namespace vasculab {
 
 /// The physical part of `state` (every rod's active unknowns, rates, history, frames, rest state,
 /// contact anchors, the last outputs, time and counters; not the solver's work space) as bytes,
-/// headed "vasculab-simstate 1" and closed by the SHA-256 of what precedes it. Not for the
+/// headed "vasculab-simstate 2" and closed by the SHA-256 of what precedes it. Not for the
 /// real-time loop: it allocates the returned string.
 std::string save_state(const SimState& state);
 

@@ -22,11 +22,12 @@ struct VerifyResult {
 
 /// A straight uniform rod as an instrument spec (parsed from JSON like the catalogue, so it is
 /// exactly what a file would give): length (mm), EI and GJ (N mm^2), outer diameter (mm), mass
-/// per length (g/mm), fluid drag (N s/mm^2), coating, and optionally an angled tip.
+/// per length (g/mm), fluid drag (N s/mm^2), coating, optionally an angled tip and a lumen (inner
+/// diameter, mm; a catheter).
 InstrumentSpec uniform_instrument(double length_mm, double ei_Nmm2, double gj_Nmm2, double outer_diameter_mm = 0.9,
                                   double mass_g_per_mm = 2e-3, double drag_Ns_per_mm2 = 1e-6,
                                   const std::string& coating = "none", double tip_angle_deg = 0.0,
-                                  double tip_length_mm = 0.0);
+                                  double tip_length_mm = 0.0, double inner_diameter_mm = 0.0);
 
 /// cantilever: clamped at the base along +x, a dead tip load F along +y. Reports
 /// tip_deflection_mm (|tip - straight tip|), tip_x_mm and tip_y_mm from the clamp.
@@ -61,5 +62,20 @@ struct TipRestCase {
   double angle_deg = 45.0, length_mm = 10.0;
 };
 VerifyResult verify_tip_rest(const TipRestCase& c);
+
+/// coaxial-straighten: in free space a catheter (uniform, bending stiffness catheter_ei, an angled
+/// tip turning angle_deg over its distal curve_length_mm) holds a straight wire (wire_ei) whose tip
+/// starts 20 mm short of the curve; at rest, then the wire is advanced until its tip is
+/// wire_beyond_mm past the catheter's tip, and the scene comes to rest again. Reports
+/// tip_angle_before_deg and tip_angle_after_deg (the catheter tip's angle from the insertion
+/// direction) and the wire's tip_angle_after_deg. Where both lie on one line the composite beam
+/// gives the curve's turning angle_deg * catheter_ei / (catheter_ei + wire_ei).
+struct CoaxialStraightenCase {
+  double catheter_ei_Nmm2 = 100.0, wire_ei_Nmm2 = 900.0;
+  double angle_deg = 60.0, curve_length_mm = 30.0;
+  double catheter_depth_mm = 100.0, wire_beyond_mm = 10.0;
+  double clearance_mm = 0.01;  ///< radial: (catheter lumen - wire diameter) / 2
+};
+VerifyResult verify_coaxial_straighten(const CoaxialStraightenCase& c);
 
 }  // namespace vasculab

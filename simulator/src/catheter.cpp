@@ -364,16 +364,19 @@ void project_on_outer(const RodState& outer, const Vector3d& p, double s_guess, 
   }
 }
 
-// one link's potential, a function of p - c (radial: the inner point p against the cylinder of
-// radius clearance about the outer's axis point c) and of p - A (friction along the axis against
-// the anchor A in the outer's material), with its gradients and Hessians with respect to p (the
-// outer's are minus the gradients and the same Hessians)
+// one link's potential, a function of p - c (radial: the inner point p held on the outer's axis at
+// c by a spring in the plane across the axis) and of p - A (friction along the axis against the
+// anchor A in the outer's material), with its gradients and Hessians with respect to p (the
+// outer's are minus the gradients and the same Hessians). The lumen's play (about 0.04 mm for a
+// 0.035" wire in a 5F catheter) is neglected: a spring that acts only beyond it switches on and
+// off as the wire rattles in the lumen and kept about half the steps from converging in 4 Newton
+// iterations; the quadratic spring is exact for Newton (its Hessian is k P, constant in a step).
 struct LinkTerms {
   double energy = 0.0;
   bool radial = false, friction = false;
   Vector3d g_radial = Vector3d::Zero(), g_friction = Vector3d::Zero();
   Eigen::Matrix3d h_radial = Eigen::Matrix3d::Zero(), h_friction = Eigen::Matrix3d::Zero();
-  double gap_mm = 0.0;
+  double offset_mm = 0.0;               // radial distance of p from the outer's axis
   Vector3d outward = Vector3d::Zero();  // unit, from the outer's axis towards p
 };
 LinkTerms link_terms(const ContactOptions& co, const CoaxialLink& L, const Vector3d& p, const Vector3d& c, const Vector3d& A,
@@ -383,17 +386,14 @@ LinkTerms link_terms(const ContactOptions& co, const CoaxialLink& L, const Vecto
   const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - a * a.transpose();
   const Vector3d w = P * (p - c);
   const double r = w.norm();
-  t.gap_mm = r - L.clearance_mm;
+  t.offset_mm = r;
   if (r > 0.0) t.outward = w / r;
-  if (t.gap_mm > 0.0) {
-    const double k = co.coaxial_stiffness_N_per_mm, f = wall_force(k, t.gap_mm);
-    t.energy += wall_energy(k, t.gap_mm);
-    if (derivatives) {
-      const Vector3d& wh = t.outward;
-      t.radial = true;
-      t.g_radial = f * wh;
-      t.h_radial = wall_stiffness(k, t.gap_mm) * wh * wh.transpose() + (f / r) * (P - wh * wh.transpose());
-    }
+  const double k = co.coaxial_stiffness_N_per_mm;
+  t.energy += 0.5 * k * r * r;
+  if (derivatives) {
+    t.radial = true;
+    t.g_radial = k * w;
+    t.h_radial = k * P;
   }
   if (L.anchored && L.normal_force_N > 0.0) {
     const double mu = L.sliding ? co.coaxial_mu_kinetic : co.coaxial_mu_static;
@@ -482,9 +482,9 @@ void begin_links(const RodModel& om, RodState& in, const RodState& out) {
   }
 }
 
-// before each sweep's solve of the inner instrument: its points' projections on the outer's axis
-// where the outer is now, the axis direction and the clearance there
-void project_links(const RodModel& im, const RodModel& om, RodState& in, const RodState& out) {
+// before each solve of the inner instrument: its points' projections on the outer's axis where the
+// outer is now, and the axis direction there
+void project_links(const RodModel& om, RodState& in, const RodState& out) {
   for (int sl = 0; sl < 2 * (in.n - 2); ++sl) {
     CoaxialLink& L = in.links[sl];
     if (!L.inside) continue;
@@ -493,8 +493,6 @@ void project_links(const RodModel& im, const RodModel& om, RodState& in, const R
     project_on_outer(out, p, out.depth_mm - (in.depth_mm - s_in), L.edge, L.t);
     const Vector3d e = out.q.segment<3>(4 * (L.edge + 1)) - out.q.segment<3>(4 * L.edge);
     L.axis = e.norm() > 0.0 ? Vector3d(e.normalized()) : Vector3d(insertion_direction(om));
-    const double s_out = (1.0 - L.t) * out.node_s_mm[L.edge] + L.t * out.node_s_mm[L.edge + 1];
-    L.clearance_mm = 0.5 * (section_at(om.spec, s_out).inner_diameter_mm - section_at(im.spec, s_in).outer_diameter_mm);
   }
 }
 
@@ -509,7 +507,7 @@ void finish_links(const ContactOptions& co, RodState& in, const RodState& out) {
     const Vector3d p = point_pos(in.q, point_of_slot(sl));
     const LinkTerms t = link_terms(co, L, p, edge_point(out.q, L.edge, L.t), edge_point(out.q, L.anchor_edge, L.anchor_t), true);
     L.friction_force_N = -t.g_friction.dot(L.axis);
-    const double nf = t.gap_mm > 0.0 ? wall_force(kc, t.gap_mm) : 0.0;
+    const double nf = kc * t.offset_mm;
     const double u = L.axis.dot(p - edge_point(out.q, L.anchor_edge, L.anchor_t));
     const double trail = 2.0 * muk * L.normal_force_N / kt;
     double move = 0.0;  // along the outer's material (towards its proximal end) that the anchor moves
@@ -1424,7 +1422,7 @@ void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs&
     const int o = model.rods[r].inside;
     if (o < 0 || o >= rods) continue;
     begin_links(model.rods[o], state.rods[r], state.rods[o]);
-    project_links(model.rods[r], model.rods[o], state.rods[r], state.rods[o]);
+    project_links(model.rods[o], state.rods[r], state.rods[o]);
   }
   for (int r = 0; r < rods; ++r) {
     if (!walls) break;
@@ -1462,7 +1460,7 @@ void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs&
       } else {
         ++stats.coaxial_fallback_steps;
         for (int sweep = 0; sweep < so.coaxial_sweeps && !rs.step_failed && !in.step_failed; ++sweep) {
-          if (sweep > 0) project_links(model.rods[k], model.rods[r], in, rs);
+          if (sweep > 0) project_links(model.rods[r], in, rs);
           if (!newton_solve(model, context(k), in, stats.newton_iterations, in.step_residual_N)) in.step_failed = true;
           if (!in.step_failed && !newton_solve(model, context(r), rs, stats.newton_iterations, rs.step_residual_N))
             rs.step_failed = true;
@@ -1533,7 +1531,7 @@ void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs&
     const RodState& out = state.rods[o];
     for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
       const CoaxialLink& L = rs.links[sl];
-      if (!L.inside || !(L.normal_force_N > 0.0)) continue;
+      if (!L.inside || !(L.normal_force_N > so.force_tolerance_N)) continue;
       ++stats.coaxial_contacts;
       if (state.contact_count >= static_cast<int>(state.contacts.size())) continue;
       RodContact& c = state.contacts[state.contact_count++];

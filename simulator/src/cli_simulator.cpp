@@ -44,7 +44,7 @@ void register_verify(CLI::App& app) {
     bool json = false;
     double length_mm = NAN, ei = NAN, gj = NAN, tip_force_N = NAN, torque_Nmm = NAN, bend_deg = NAN, bend_radius_mm = NAN,
            mu = NAN, back_tension_N = NAN, angle_deg = NAN, tube_radius_mm = NAN, catheter_ei = NAN, wire_ei = NAN,
-           curve_length_mm = NAN, catheter_depth_mm = NAN, wire_beyond_mm = NAN, clearance_mm = NAN;
+           curve_length_mm = NAN, catheter_depth_mm = NAN, wire_beyond_mm = NAN;
     int elements = 0;
     std::string shape;
   };
@@ -57,7 +57,7 @@ void register_verify(CLI::App& app) {
       "(--length-mm --gj --torque-Nmm [--elements]: twist_rad); capstan (--bend-deg --bend-radius-mm --mu "
       "--back-tension-N [--tube-radius-mm]: pull_force_N while pulled back through a rigid curved tube); tip-rest "
       "(--shape angled --angle-deg --length-mm: tip_angle_deg); coaxial-straighten (--catheter-ei --wire-ei --angle-deg "
-      "--curve-length-mm [--catheter-depth-mm --wire-beyond-mm --clearance-mm]: tip_angle_before_deg and "
+      "--curve-length-mm [--catheter-depth-mm --wire-beyond-mm]: tip_angle_before_deg and "
       "tip_angle_after_deg of a curved catheter before and after a straight wire is advanced through its curve). Unset "
       "parameters take the case's defaults.");
   sub->add_option("--case", a->name, "cantilever, torsion, capstan, tip-rest or coaxial-straighten")->required();
@@ -79,7 +79,6 @@ void register_verify(CLI::App& app) {
   sub->add_option("--curve-length-mm", a->curve_length_mm, "length of the catheter's distal curve, mm (coaxial-straighten)");
   sub->add_option("--catheter-depth-mm", a->catheter_depth_mm, "catheter inserted, mm (coaxial-straighten)");
   sub->add_option("--wire-beyond-mm", a->wire_beyond_mm, "how far the wire ends past the catheter's tip, mm (coaxial-straighten)");
-  sub->add_option("--clearance-mm", a->clearance_mm, "radial play of the wire in the lumen, mm (coaxial-straighten)");
   sub->add_flag("--json", a->json, "print JSON");
   sub->callback([a, sub] {
     static const std::map<std::string, std::set<std::string>> allowed = {
@@ -88,7 +87,7 @@ void register_verify(CLI::App& app) {
         {"capstan", {"--bend-deg", "--bend-radius-mm", "--mu", "--back-tension-N", "--tube-radius-mm"}},
         {"tip-rest", {"--shape", "--angle-deg", "--length-mm"}},
         {"coaxial-straighten", {"--catheter-ei", "--wire-ei", "--angle-deg", "--curve-length-mm", "--catheter-depth-mm",
-                                "--wire-beyond-mm", "--clearance-mm"}}};
+                                "--wire-beyond-mm"}}};
     const auto it = allowed.find(a->name);
     if (it == allowed.end())
       throw InputError("--case", "\"" + a->name + "\" is not a case: accepted cantilever, torsion, capstan, tip-rest, coaxial-straighten");
@@ -131,7 +130,6 @@ void register_verify(CLI::App& app) {
       set(c.curve_length_mm, a->curve_length_mm);
       set(c.catheter_depth_mm, a->catheter_depth_mm);
       set(c.wire_beyond_mm, a->wire_beyond_mm);
-      set(c.clearance_mm, a->clearance_mm);
       r = verify_coaxial_straighten(c);
     } else {
       TipRestCase c;

@@ -36,7 +36,6 @@ void link_fields(Io& io, Link& l) {
   io.value(l.edge);
   io.value(l.t);
   io.vec(l.axis);
-  io.value(l.clearance_mm);
   io.value(l.anchored);
   io.value(l.anchor_s_mm);
   io.value(l.anchor_edge);

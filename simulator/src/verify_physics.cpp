@@ -281,7 +281,6 @@ VerifyResult verify_coaxial_straighten(const CoaxialStraightenCase& c) {
   require(c.catheter_depth_mm >= c.curve_length_mm + 30.0 && c.catheter_depth_mm <= 300.0, "--catheter-depth-mm",
           num(c.catheter_depth_mm) + ": accepted the curve length + 30 mm (" + num(c.curve_length_mm + 30.0) + ") to 300 mm");
   require(c.wire_beyond_mm >= 0.0 && c.wire_beyond_mm <= 50.0, "--wire-beyond-mm", num(c.wire_beyond_mm) + ": accepted 0 to 50 mm");
-  require(c.clearance_mm >= 0.005 && c.clearance_mm <= 0.5, "--clearance-mm", num(c.clearance_mm) + ": accepted 0.005 to 0.5 mm");
   const double wire_od = 0.889, extra = 60.0;
   const double cath_len = c.catheter_depth_mm + extra, wire_len = c.catheter_depth_mm + c.wire_beyond_mm + extra;
   InstrumentModel model;
@@ -293,7 +292,7 @@ VerifyResult verify_coaxial_straighten(const CoaxialStraightenCase& c) {
   d.fine_length_mm = wire_len;
   d.proximal_element_mm = 1.0;
   model.rods.push_back(make_rod_model(uniform_instrument(cath_len, c.catheter_ei_Nmm2, 0.8 * c.catheter_ei_Nmm2, 1.667, 2e-3, 1e-6,
-                                                         "none", c.angle_deg, c.curve_length_mm, wire_od + 2.0 * c.clearance_mm),
+                                                         "none", c.angle_deg, c.curve_length_mm, 0.965),
                                       sh, d));
   model.rods.push_back(make_rod_model(uniform_instrument(wire_len, c.wire_ei_Nmm2, 0.8 * c.wire_ei_Nmm2, wire_od), sh, d));
   run_inside(model, 1, 0);

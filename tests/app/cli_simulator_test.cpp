@@ -68,14 +68,13 @@ TEST(CliVerifyPhysics, CoaxialStraightenReportsBothAngles) {
   const auto j = nlohmann::json::parse(r.out);
   EXPECT_EQ(j["case"], "coaxial-straighten");
   EXPECT_NEAR(j["values"]["tip_angle_before_deg"].get<double>(), 40.0, 1.0);
-  // the composite beam: 40 * 100 / (100 + 900), where the wire leaves the tip; the catheter's
-  // tip edge may tilt further within the 0.01 mm play (2 * 0.01 rad over its 1 mm tip edge)
+  // the composite beam: 40 * 100 / (100 + 900); the catheter's last edge tilts a little further
+  // on the coupling's springs (its curve's moment over 1 mm against 200 N/mm: about 0.5 degrees)
+  EXPECT_NEAR(j["values"]["tip_angle_after_deg"].get<double>(), 4.0, 0.8);
   EXPECT_NEAR(j["values"]["wire_tip_angle_after_deg"].get<double>(), 4.0, 0.4);
-  EXPECT_GT(j["values"]["tip_angle_after_deg"].get<double>(), 3.6);
-  EXPECT_LT(j["values"]["tip_angle_after_deg"].get<double>(), 4.4 + 1.15);
-  const auto bad = run_vasculab("verify physics --case coaxial-straighten --clearance-mm 2");
+  const auto bad = run_vasculab("verify physics --case coaxial-straighten --wire-beyond-mm 80");
   EXPECT_EQ(bad.exit_code, 2);
-  EXPECT_NE(bad.err.find("--clearance-mm"), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("--wire-beyond-mm"), std::string::npos) << bad.err;
 }
 
 }  // namespace

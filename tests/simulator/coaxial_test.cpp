@@ -26,8 +26,8 @@ constexpr double kWireOd = 0.889;
 
 // a uniform catheter (rod 0, an angled curve of angle_deg over its distal curve_mm) holding a wire
 // (rod 1) in free space, entering along +x
-InstrumentModel pair_model(double cath_ei, double wire_ei, double angle_deg, double curve_mm, double clearance = 0.04,
-                           double wire_angle_deg = 0.0, double wire_curve_mm = 0.0) {
+InstrumentModel pair_model(double cath_ei, double wire_ei, double angle_deg, double curve_mm, double wire_angle_deg = 0.0,
+                           double wire_curve_mm = 0.0) {
   InstrumentModel m;
   Sheath sh;
   sh.point_mm = Vector3d(5, -3, 2);
@@ -38,7 +38,7 @@ InstrumentModel pair_model(double cath_ei, double wire_ei, double angle_deg, dou
   d.fine_length_mm = 80.0;
   d.proximal_element_mm = 2.0;
   m.rods.push_back(make_rod_model(
-      uniform_instrument(400, cath_ei, 0.8 * cath_ei, 1.667, 2e-3, 1e-6, "none", angle_deg, curve_mm, kWireOd + 2 * clearance), sh, d));
+      uniform_instrument(400, cath_ei, 0.8 * cath_ei, 1.667, 2e-3, 1e-6, "none", angle_deg, curve_mm, 0.965), sh, d));
   m.rods.push_back(make_rod_model(uniform_instrument(500, wire_ei, 0.8 * wire_ei, kWireOd, 2e-3, 1e-6, "none", wire_angle_deg, wire_curve_mm),
                                   Sheath{Vector3d(0, 0, 0), Vector3d(0, 0, 1), Vector3d(1, 0, 0)}, d));
   run_inside(m, 1, 0);
@@ -131,17 +131,13 @@ TEST(Coaxial, AStiffWireStraightensTheCurveAsTheCompositeBeamPredicts) {
     c.wire_ei_Nmm2 = wire_ei;
     c.angle_deg = 60.0;
     c.curve_length_mm = 30.0;
-    c.clearance_mm = 0.01;
     const VerifyResult r = verify_coaxial_straighten(c);
     EXPECT_TRUE(r.settled) << wire_ei;
     const double composite = c.angle_deg * c.catheter_ei_Nmm2 / (c.catheter_ei_Nmm2 + wire_ei);
     EXPECT_NEAR(r.value("tip_angle_before_deg"), 60.0, 0.5) << wire_ei;
-    // the wire leaves the tip straight, along the composite's end; the catheter's 1 mm tip edge
-    // may tilt further within the play, up to 2 clearance / 1 mm
+    // the wire leaves the tip straight, along the composite's end
+    EXPECT_NEAR(r.value("tip_angle_after_deg"), composite, 0.1 * composite) << wire_ei;
     EXPECT_NEAR(r.value("wire_tip_angle_after_deg"), composite, 0.1 * composite) << wire_ei;
-    const double play_deg = 2.0 * c.clearance_mm / 1.0 * 180.0 / kPi;
-    EXPECT_GT(r.value("tip_angle_after_deg"), 0.9 * composite) << wire_ei;
-    EXPECT_LT(r.value("tip_angle_after_deg"), 1.1 * composite + play_deg) << wire_ei;
     if (wire_ei > c.catheter_ei_Nmm2) {
       EXPECT_LT(r.value("tip_angle_after_deg"), 0.5 * r.value("tip_angle_before_deg")) << wire_ei;
     }
@@ -160,11 +156,11 @@ TEST(Coaxial, TheCurveComesBackWhenTheWireIsPulledOutOfIt) {
   for (int s = 0; s < 600; ++s) step(m, VesselModel(), in, st);
   const double straightened = tip_angle_deg(st, 0);
   EXPECT_LT(straightened, 0.5 * rest);
-  EXPECT_LT(worst_wire_offset(st), 0.04 + 0.03);
+  EXPECT_LT(worst_wire_offset(st), 0.05);
   in.instruments[1].depth_mm = 40;
   for (int s = 0; s < 800; ++s) step(m, VesselModel(), in, st);
   EXPECT_NEAR(tip_angle_deg(st, 0), rest, 1.0);
-  EXPECT_LT(worst_wire_offset(st), 0.04 + 0.03);
+  EXPECT_LT(worst_wire_offset(st), 0.05);
   EXPECT_EQ(st.stats.solver_failures, 0);
 }
 
@@ -172,7 +168,7 @@ TEST(Coaxial, TheCatheterAdvancesOverAWireHeldStill) {
   // a soft-tipped curved wire out past a straight, stiffer catheter; the catheter is pushed
   // 60 mm further over it while the wire's depth is held: the wire's tip stays (inextensible,
   // held at the sheath), and the catheter's tip ends on the wire's path
-  InstrumentModel m = pair_model(300, 20, 0, 0, 0.04, 60.0, 20.0);
+  InstrumentModel m = pair_model(300, 20, 0, 0, 60.0, 20.0);
   m.solver.quasi_static = true;  // each step at equilibrium: what moves the wire is the catheter alone
   m.solver.max_newton_iterations = 10;
   SimState st = init_state(m, {50, 140});
@@ -191,7 +187,7 @@ TEST(Coaxial, TheCatheterAdvancesOverAWireHeldStill) {
   // the wire's straight part (now inside the catheter) is unchanged, so the catheter's tip is on
   // the insertion axis 110 mm in
   EXPECT_NEAR((st.rods[0].tip_mm - (m.rods[0].sheath.point_mm + Vector3d(110, 0, 0))).norm(), 0.0, 0.3);
-  EXPECT_LT(worst_wire_offset(st), 0.04 + 0.03);
+  EXPECT_LT(worst_wire_offset(st), 0.05);
   // the wire's curve (its distal 20 mm, from 120 mm in) is still outside: its tip barely moved
   EXPECT_LT((st.rods[1].tip_mm - wire_tip_before).norm(), 1.0);
 }

@@ -53,8 +53,8 @@ struct ContactOptions {
   double mu_static[4] = {0.25, 0.05, 0.12, 0.15};
   double mu_kinetic[4] = {0.18, 0.03, 0.08, 0.10};
   bool enabled = true;  ///< false: no wall at all (instruments in free space)
-  /// coaxial instruments: the radial penalty on a point of the inner one that leaves the outer's
-  /// lumen (the same stiffening law as the wall), > 0
+  /// coaxial instruments: the spring holding each point of the inner one on the outer's axis
+  /// (across the axis; its force is the normal force for their friction), > 0
   double coaxial_stiffness_N_per_mm = 200.0;
   /// Coulomb coefficients between an inner instrument and the lumen of the outer one, static >=
   /// kinetic >= 0 (estimates for a wire in a catheter's polymer lumen, scenarios/instruments/README.md)
@@ -116,9 +116,10 @@ struct InstrumentModel {
 RodModel make_rod_model(const InstrumentSpec& spec, const Sheath& sheath, const RodDiscretisation& disc = {});
 
 /// Makes instrument `inner` run inside instrument `outer` (a guidewire inside a catheter): it takes
-/// the outer's sheath, and the part of it within the outer's inserted length is held inside the
-/// outer's lumen (radial clearance (outer ID - inner OD) / 2) with friction between the two, each
-/// keeping its own nodes. One level only: the outer must not itself run inside another, and an
+/// the outer's sheath, and the part of it within the outer's inserted length is held on the
+/// outer's axis (by ContactOptions::coaxial_stiffness_N_per_mm across the axis; the lumen's play,
+/// a few hundredths of a mm, is neglected) with friction along it between the two, each keeping
+/// its own nodes; the pair is solved as one system. One level only: the outer must not itself run inside another, and an
 /// instrument holds at most one inner (a microcatheter in a catheter takes no wire here).
 /// InputError("coaxial", ...) for an index out of range, an instrument inside itself, a chain,
 /// an outer without a lumen or an inner that does not fit its lumen.
@@ -173,20 +174,19 @@ struct ContactSlot {
 };
 
 /// One contact point's coupling to the outer instrument it runs inside (coaxial), parallel to the
-/// contact slots. The outer's lumen is a cylinder of radius `clearance_mm` about the outer's axis;
-/// friction acts along that axis through a stick anchor fixed in the outer's material.
+/// contact slots. The point is held on the outer's axis by a spring across it; friction acts along
+/// the axis through a stick anchor fixed in the outer's material.
 struct CoaxialLink {
   bool inside = false;            ///< this step the point lies within the outer's inserted length
   int edge = 0;                   ///< where the point projects on the outer's axis (this sweep): edge
   double t = 0;                   ///<   and fraction along it
   Eigen::Vector3d axis = Eigen::Vector3d::Zero();  ///< the outer's unit tangent there, towards its proximal end
-  double clearance_mm = 0;        ///< (outer's inner diameter - this point's outer diameter) / 2, > 0
   bool anchored = false;          ///< a stick anchor is set
   double anchor_s_mm = 0;         ///< the anchor: material arc length on the outer (from its tip)
   int anchor_edge = 0;            ///< the anchor's edge and fraction on the outer (this step)
   double anchor_t = 0;
   bool sliding = false;
-  double normal_force_N = 0;      ///< outer on this point, radial, from the previous step (friction is lagged)
+  double normal_force_N = 0;      ///< outer on this point, across the axis, from the previous step (friction is lagged)
   double friction_force_N = 0;    ///< outer on this point along `axis`, last step
 };
 
@@ -230,7 +230,7 @@ struct StepStats {
   int64_t pool_full_steps = 0;     ///< steps where insertion stopped at the node pool's end
   int64_t coaxial_fallback_steps = 0;  ///< steps a coaxial pair was solved by Gauss-Seidel sweeps, not together
   int contacts = 0;                ///< last step
-  int coaxial_contacts = 0;        ///< last step: points of inner instruments pressing on an outer one's lumen
+  int coaxial_contacts = 0;        ///< last step: points of inner instruments pressing on an outer one's lumen (above force_tolerance_N)
   int wall_events = 0;             ///< last step: wall contacts above ContactOptions::event_force_N
   double max_wall_force_N = 0;     ///< last step
 };

@@ -68,13 +68,13 @@ VerifyResult verify_tip_rest(const TipRestCase& c);
 /// starts 20 mm short of the curve; at rest, then the wire is advanced until its tip is
 /// wire_beyond_mm past the catheter's tip, and the scene comes to rest again. Reports
 /// tip_angle_before_deg and tip_angle_after_deg (the catheter tip's angle from the insertion
-/// direction) and the wire's tip_angle_after_deg. Where both lie on one line the composite beam
-/// gives the curve's turning angle_deg * catheter_ei / (catheter_ei + wire_ei).
+/// direction) and the wire's wire_tip_angle_after_deg. Both lie on one line (the lumen's play is
+/// neglected), so the composite beam gives the curve's turning angle_deg * catheter_ei /
+/// (catheter_ei + wire_ei).
 struct CoaxialStraightenCase {
   double catheter_ei_Nmm2 = 100.0, wire_ei_Nmm2 = 900.0;
   double angle_deg = 60.0, curve_length_mm = 30.0;
   double catheter_depth_mm = 100.0, wire_beyond_mm = 10.0;
-  double clearance_mm = 0.01;  ///< radial: (catheter lumen - wire diameter) / 2
 };
 VerifyResult verify_coaxial_straighten(const CoaxialStraightenCase& c);
 

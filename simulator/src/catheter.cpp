@@ -231,8 +231,8 @@ struct StepContext {
   // coaxial: the instrument this one runs inside (its links), and the one running inside it
   const RodState* outer = nullptr;
   const RodState* inner = nullptr;
-  // false when the pair is solved together: the link energy is counted once, on the inner's side
-  bool outer_side_energy = true;
+  // true when the pair is solved together: the links are then pair_coupling's, not potential's
+  bool pair = false;
 };
 
 double outer_radius(const RodModel& m, double s) { return 0.5 * section_at(m.spec, s).outer_diameter_mm; }
@@ -373,27 +373,23 @@ void project_on_outer(const RodState& outer, const Vector3d& p, double s_guess, 
 // iterations; the quadratic spring is exact for Newton (its Hessian is k P, constant in a step).
 struct LinkTerms {
   double energy = 0.0;
-  bool radial = false, friction = false;
-  Vector3d g_radial = Vector3d::Zero(), g_friction = Vector3d::Zero();
-  Eigen::Matrix3d h_radial = Eigen::Matrix3d::Zero(), h_friction = Eigen::Matrix3d::Zero();
-  double offset_mm = 0.0;               // radial distance of p from the outer's axis
-  Vector3d outward = Vector3d::Zero();  // unit, from the outer's axis towards p
+  bool friction = false;    // a friction force acts (it has a gradient)
+  bool friction_stiff = false;  // ... and stiffness: the stick spring (k_t a a^T), else none
+  Vector3d g_radial, g_friction;  // set when derivatives are asked
+  double offset_mm = 0.0;   // radial distance of p from the outer's axis
 };
 LinkTerms link_terms(const ContactOptions& co, const CoaxialLink& L, const Vector3d& p, const Vector3d& c, const Vector3d& A,
                      bool derivatives) {
   LinkTerms t;
   const Vector3d& a = L.axis;
-  const Eigen::Matrix3d P = Eigen::Matrix3d::Identity() - a * a.transpose();
-  const Vector3d w = P * (p - c);
-  const double r = w.norm();
-  t.offset_mm = r;
-  if (r > 0.0) t.outward = w / r;
-  const double k = co.coaxial_stiffness_N_per_mm;
-  t.energy += 0.5 * k * r * r;
+  const Vector3d d = p - c;
+  const Vector3d w = d - a * a.dot(d);  // across the axis
+  const double k = co.coaxial_stiffness_N_per_mm, r2 = w.squaredNorm();
+  t.offset_mm = std::sqrt(r2);
+  t.energy = 0.5 * k * r2;
   if (derivatives) {
-    t.radial = true;
     t.g_radial = k * w;
-    t.h_radial = k * P;
+    t.g_friction.setZero();
   }
   if (L.anchored && L.normal_force_N > 0.0) {
     const double mu = L.sliding ? co.coaxial_mu_kinetic : co.coaxial_mu_static;
@@ -401,14 +397,24 @@ LinkTerms link_terms(const ContactOptions& co, const CoaxialLink& L, const Vecto
     const double u = a.dot(p - A);
     if (kt * std::abs(u) <= fmax) {
       t.energy += 0.5 * kt * u * u;
-      if (derivatives) t.g_friction = kt * u * a, t.h_friction = kt * a * a.transpose();
+      if (derivatives) t.g_friction = kt * u * a;
+      t.friction_stiff = true;
     } else {
       t.energy += fmax * std::abs(u) - 0.5 * fmax * fmax / kt;
       if (derivatives) t.g_friction = std::copysign(fmax, u) * a;
     }
-    t.friction = derivatives && fmax > 0.0;
+    t.friction = fmax > 0.0;
   }
   return t;
+}
+
+// the link's Hessian blocks (with respect to p; the outer's own are the same, the cross ones minus
+// them): k (I - a a^T) across the axis, k_t a a^T for a sticking anchor
+Eigen::Matrix3d radial_hessian(const ContactOptions& co, const Vector3d& a) {
+  return co.coaxial_stiffness_N_per_mm * (Eigen::Matrix3d::Identity() - a * a.transpose());
+}
+Eigen::Matrix3d friction_hessian(const ContactOptions& co, const Vector3d& a) {
+  return co.friction_stiffness_N_per_mm * (a * a.transpose());
 }
 
 // the links' part of the incremental potential of rod `rs` at q: as the inner instrument (its
@@ -419,18 +425,18 @@ double coaxial_potential(const StepContext& cx, const RodState& rs, const Eigen:
   double phi = 0.0;
   const bool d = grad || hess;
   const int nfree = free_count(rs);
+  const ContactOptions& co = *cx.contact;
   if (cx.outer) {
     const RodState& o = *cx.outer;
     for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
       const CoaxialLink& L = rs.links[sl];
       if (!L.inside) continue;
       const PointRef pr = point_of_slot(sl);
-      const LinkTerms t = link_terms(*cx.contact, L, point_pos(q, pr), edge_point(o.q, L.edge, L.t),
-                                     edge_point(o.q, L.anchor_edge, L.anchor_t), d);
+      const LinkTerms t = link_terms(co, L, point_pos(q, pr), edge_point(o.q, L.edge, L.t), edge_point(o.q, L.anchor_edge, L.anchor_t), d);
       phi += t.energy;
       if (grad) add_point_gradient(*grad, pr, t.g_radial + t.g_friction);
-      if (hess && t.radial) add_point_hessian(*hess, pr, t.h_radial, nfree);
-      if (hess && t.friction) add_point_hessian(*hess, pr, t.h_friction, nfree);
+      if (hess) add_point_hessian(*hess, pr, radial_hessian(co, L.axis), nfree);
+      if (hess && t.friction_stiff) add_point_hessian(*hess, pr, friction_hessian(co, L.axis), nfree);
     }
   }
   if (cx.inner) {
@@ -439,14 +445,55 @@ double coaxial_potential(const StepContext& cx, const RodState& rs, const Eigen:
       const CoaxialLink& L = in.links[sl];
       if (!L.inside) continue;
       const PointRef pc = edge_ref(L.edge, L.t), pa = edge_ref(L.anchor_edge, L.anchor_t);
-      const LinkTerms t = link_terms(*cx.contact, L, point_pos(in.q, point_of_slot(sl)), point_pos(q, pc), point_pos(q, pa), d);
-      if (cx.outer_side_energy) phi += t.energy;
+      const LinkTerms t = link_terms(co, L, point_pos(in.q, point_of_slot(sl)), point_pos(q, pc), point_pos(q, pa), d);
+      phi += t.energy;
       if (grad) {
         add_point_gradient(*grad, pc, -t.g_radial);
-        add_point_gradient(*grad, pa, -t.g_friction);
+        if (t.friction) add_point_gradient(*grad, pa, -t.g_friction);
       }
-      if (hess && t.radial) add_point_hessian(*hess, pc, t.h_radial, nfree);
-      if (hess && t.friction) add_point_hessian(*hess, pa, t.h_friction, nfree);
+      if (hess) add_point_hessian(*hess, pc, radial_hessian(co, L.axis), nfree);
+      if (hess && t.friction_stiff) add_point_hessian(*hess, pa, friction_hessian(co, L.axis), nfree);
+    }
+  }
+  return phi;
+}
+
+void add_cross_block(BandedLdlt& h, const RodState& ra, const PointRef& pa, const RodState& rb, const PointRef& pb,
+                     const Eigen::Matrix3d& k);
+
+// a coaxial pair solved together: the links' energy once, their gradients into both rods'
+// gradients, their own blocks into both rods' Hessians and the cross blocks into the pair matrix,
+// as asked (qi, qo: the inner's and the outer's unknowns)
+double pair_coupling(const ContactOptions& co, RodState& in, const Eigen::VectorXd& qi, RodState& out, const Eigen::VectorXd& qo,
+                     bool gradients, bool own_blocks, bool cross_blocks) {
+  double phi = 0.0;
+  const int fi = free_count(in), fo = free_count(out);
+  const bool d = gradients;
+  for (int sl = 0; sl < 2 * (in.n - 2); ++sl) {
+    const CoaxialLink& L = in.links[sl];
+    if (!L.inside) continue;
+    const PointRef pr = point_of_slot(sl), pc = edge_ref(L.edge, L.t), pa = edge_ref(L.anchor_edge, L.anchor_t);
+    const LinkTerms t = link_terms(co, L, point_pos(qi, pr), point_pos(qo, pc), point_pos(qo, pa), d);
+    phi += t.energy;
+    if (gradients) {
+      add_point_gradient(in.grad, pr, t.g_radial + t.g_friction);
+      add_point_gradient(out.grad, pc, -t.g_radial);
+      if (t.friction) add_point_gradient(out.grad, pa, -t.g_friction);
+    }
+    if (!own_blocks && !cross_blocks) continue;
+    const Eigen::Matrix3d hr = radial_hessian(co, L.axis);
+    if (own_blocks) {
+      add_point_hessian(in.hessian, pr, hr, fi);
+      add_point_hessian(out.hessian, pc, hr, fo);
+    }
+    if (cross_blocks) add_cross_block(out.pair_hessian, in, pr, out, pc, -hr);
+    if (t.friction_stiff) {
+      const Eigen::Matrix3d hf = friction_hessian(co, L.axis);
+      if (own_blocks) {
+        add_point_hessian(in.hessian, pr, hf, fi);
+        add_point_hessian(out.hessian, pa, hf, fo);
+      }
+      if (cross_blocks) add_cross_block(out.pair_hessian, in, pr, out, pa, -hf);
     }
   }
   return phi;
@@ -590,7 +637,7 @@ double potential(const StepContext& cx, RodState& rs, const Eigen::VectorXd& q, 
       if (hess && slot.normal_force_N > 0.0) add_point_hessian(*hess, pr, hf, nfree);
     }
   }
-  if (cx.outer || cx.inner) phi += coaxial_potential(cx, rs, q, grad, hess);
+  if ((cx.outer || cx.inner) && !cx.pair) phi += coaxial_potential(cx, rs, q, grad, hess);
   // fixed unknowns (sheath node, ghost angle, ghost node): identity rows
   if (hess) {
     const int bw = hess->bandwidth();
@@ -815,6 +862,9 @@ void set_fixed(const RodModel& m, RodState& rs, Eigen::VectorXd& q) {
 // Newton on the step's incremental potential from the current q (the other instruments held
 // where they are); false when the solve failed (degenerate rod). Adds its iterations to
 // `iterations` and leaves the free generalised force it ended with in `residual`.
+// Levenberg-Marquardt: diagonal shifts from 1e-8 to 1e3 times the largest diagonal entry
+constexpr int kShiftAttempts = 12;
+
 // the inertial prediction (backward Euler q_n + h v_n; BDF2 from the two previous states) and the
 // fixed unknowns, before a step's Newton loop
 void begin_solve(const InstrumentModel& model, const StepContext& cx, RodState& rs) {
@@ -837,6 +887,7 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
   // after a full Newton step the next iteration reuses the factorisation (a chord step: no
   // assembly, no factorisation); a chord step the line search rejects is retried with a fresh one
   bool reuse_factorisation = false;
+  double max_diag = 1.0;  // the last assembled Hessian's largest diagonal entry (scales a fallback step)
   for (;; ++it) {
     // the gradient first: the Hessian (several times its cost) only when another step follows
     const double phi = potential(cx, rs, rs.q, &rs.grad, nullptr);
@@ -848,11 +899,12 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
     if (!reuse_factorisation) {
       potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
       // an indefinite Hessian (a compressed or pre-curved rod far from rest) gets a growing
-      // diagonal shift until it factorises without raised pivots (Levenberg-Marquardt)
-      double max_diag = 0.0;
+      // diagonal shift until it factorises without raised pivots (Levenberg-Marquardt), up to
+      // 1000 times its largest diagonal entry
+      max_diag = 0.0;
       for (int t = 0; t < nfree; ++t) max_diag = std::max(max_diag, rs.hessian.get(t, t));
       double shift = 0.0;
-      for (int attempt = 0; rs.hessian.factorize(1e-10) > 0 && attempt < 8; ++attempt) {
+      for (int attempt = 0; rs.hessian.factorize(1e-10) > 0 && attempt < kShiftAttempts; ++attempt) {
         shift = shift == 0.0 ? 1e-8 * max_diag : shift * 10.0;
         potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
         for (int t = 0; t < nfree; ++t) rs.hessian.add(t, t, shift);
@@ -861,8 +913,13 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
     rs.dq.head(size) = -rs.grad.head(size);
     rs.dq.segment(nfree, size - nfree).setZero();
     rs.hessian.solve(rs.dq.data());
+    double slope = rs.grad.head(nfree).dot(rs.dq.head(nfree));
+    if (!(slope < 0.0)) {
+      // no descent (a factorisation that raised pivots all the same): a scaled gradient step
+      rs.dq.head(nfree) = rs.grad.head(nfree) * (-1.0 / std::max(max_diag, 1e-12));
+      slope = rs.grad.head(nfree).dot(rs.dq.head(nfree));
+    }
     // backtracking line search on the potential
-    const double slope = rs.grad.head(nfree).dot(rs.dq.head(nfree));
     double alpha = cx.walls ? std::max(free_point_step_limit(rs), 1e-6) : 1.0;
     bool accepted = false;
     for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
@@ -952,27 +1009,19 @@ void add_cross_block(BandedLdlt& h, const RodState& ra, const PointRef& pa, cons
   }
 }
 
-// the pair system's matrix from both rods' own Hessians (assembled in rs.hessian, their link
-// blocks included) and the links' cross blocks, with a diagonal shift
-void assemble_pair(const ContactOptions& co, RodState& in, RodState& out, double shift) {
+// the pair system's matrix: both rods' own Hessians (in rs.hessian, their link blocks included)
+// copied in, with a diagonal shift (the links' cross blocks are added by pair_coupling)
+void copy_into_pair(RodState& in, RodState& out, double shift) {
   BandedLdlt& h = out.pair_hessian;
   for (const RodState* rs : {&in, &out}) {
     const int nfree = free_count(*rs), bw = rs->hessian.bandwidth();
-    for (int u = 0; u < nfree; ++u)
+    for (int u = 0; u < nfree; ++u) {
+      const int gu = pair_index(*rs, u);
       for (int v = std::max(0, u - bw); v <= u; ++v) {
         const double x = rs->hessian.get(u, v);
-        if (x != 0.0) h.add(pair_index(*rs, u), pair_index(*rs, v), x);
+        if (x != 0.0) h.add(gu, pair_index(*rs, v), x);
       }
-  }
-  for (int sl = 0; sl < 2 * (in.n - 2); ++sl) {
-    const CoaxialLink& L = in.links[sl];
-    if (!L.inside) continue;
-    const PointRef pr = point_of_slot(sl);
-    const LinkTerms t = link_terms(co, L, point_pos(in.q, pr), edge_point(out.q, L.edge, L.t),
-                                   edge_point(out.q, L.anchor_edge, L.anchor_t), true);
-    // the link potential depends on p - c and p - A: the cross blocks are minus the point's own
-    if (t.radial) add_cross_block(h, in, pr, out, edge_ref(L.edge, L.t), -t.h_radial);
-    if (t.friction) add_cross_block(h, in, pr, out, edge_ref(L.anchor_edge, L.anchor_t), -t.h_friction);
+    }
   }
   if (shift != 0.0)
     for (int i = 0; i < h.size(); ++i) h.add(i, i, shift);
@@ -983,6 +1032,7 @@ void assemble_pair(const ContactOptions& co, RodState& in, RodState& out, double
 bool pair_newton(const InstrumentModel& model, const StepContext& ci, const StepContext& co, RodState& in, RodState& out, int bw,
                  int& iterations, double& residual) {
   const SolverOptions& so = model.solver;
+  const ContactOptions& cc = *ci.contact;
   const int si = 4 * in.n - 1, so_ = 4 * out.n - 1, fi = free_count(in), fo = free_count(out), total = fi + fo;
   begin_solve(model, ci, in);
   begin_solve(model, co, out);
@@ -990,24 +1040,30 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
   int it = 0;
   bool reuse_factorisation = false;
   Eigen::VectorXd& g = out.pair_grad;
+  double max_diag = 1.0;
   for (;; ++it) {
-    const double phi = potential(ci, in, in.q, &in.grad, nullptr) + potential(co, out, out.q, &out.grad, nullptr);
+    // the gradient first: the Hessian only when another step follows
+    double phi = potential(ci, in, in.q, &in.grad, nullptr) + potential(co, out, out.q, &out.grad, nullptr);
+    phi += pair_coupling(cc, in, in.q, out, out.q, true, false, false);
     residual = std::max(in.grad.head(fi).cwiseAbs().maxCoeff(), out.grad.head(fo).cwiseAbs().maxCoeff());
     if (!std::isfinite(phi) || !std::isfinite(residual)) return false;
     if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
     if (!reuse_factorisation) {
       potential(ci, in, in.q, &in.grad, &in.hessian);
       potential(co, out, out.q, &out.grad, &out.hessian);
-      double max_diag = 0.0;
+      out.pair_hessian.resize(total, bw);
+      pair_coupling(cc, in, in.q, out, out.q, true, true, true);
+      copy_into_pair(in, out, 0.0);
+      // an indefinite Hessian gets a growing diagonal shift until it factorises (Levenberg-Marquardt)
+      max_diag = 0.0;
       for (const RodState* rs : {&in, &out})
         for (int t = 0; t < free_count(*rs); ++t) max_diag = std::max(max_diag, rs->hessian.get(t, t));
       double shift = 0.0;
-      out.pair_hessian.resize(total, bw);
-      assemble_pair(*ci.contact, in, out, 0.0);
-      for (int attempt = 0; out.pair_hessian.factorize(1e-10) > 0 && attempt < 8; ++attempt) {
+      for (int attempt = 0; out.pair_hessian.factorize(1e-10) > 0 && attempt < kShiftAttempts; ++attempt) {
         shift = shift == 0.0 ? 1e-8 * max_diag : shift * 10.0;
         out.pair_hessian.set_zero();
-        assemble_pair(*ci.contact, in, out, shift);
+        pair_coupling(cc, in, in.q, out, out.q, false, false, true);
+        copy_into_pair(in, out, shift);
       }
     }
     for (int u = 0; u < fi; ++u) g[pair_index(in, u)] = -in.grad[u];
@@ -1017,17 +1073,22 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
     out.dq.head(so_).setZero();
     for (int u = 0; u < fi; ++u) in.dq[u] = g[pair_index(in, u)];
     for (int u = 0; u < fo; ++u) out.dq[u] = g[pair_index(out, u)];
-    const double slope = in.grad.head(fi).dot(in.dq.head(fi)) + out.grad.head(fo).dot(out.dq.head(fo));
+    double slope = in.grad.head(fi).dot(in.dq.head(fi)) + out.grad.head(fo).dot(out.dq.head(fo));
+    if (!(slope < 0.0)) {
+      const double scale = -1.0 / std::max(max_diag, 1e-12);
+      in.dq.head(fi) = scale * in.grad.head(fi);
+      out.dq.head(fo) = scale * out.grad.head(fo);
+      slope = in.grad.head(fi).dot(in.dq.head(fi)) + out.grad.head(fo).dot(out.dq.head(fo));
+    }
     double alpha = ci.walls ? std::max(std::min(free_point_step_limit(in), free_point_step_limit(out)), 1e-6) : 1.0;
     bool accepted = false;
     for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
       in.q_trial.head(si) = in.q.head(si) + alpha * in.dq.head(si);
       out.q_trial.head(so_) = out.q.head(so_) + alpha * out.dq.head(so_);
-      // the inner's link terms read the outer's q: evaluate with the outer's trial in its place
-      out.q.swap(out.q_trial);
       double trial = std::numeric_limits<double>::infinity();
       try {
-        trial = potential(ci, in, in.q_trial, nullptr, nullptr) + potential(co, out, out.q, nullptr, nullptr);
+        trial = potential(ci, in, in.q_trial, nullptr, nullptr) + potential(co, out, out.q_trial, nullptr, nullptr) +
+                pair_coupling(cc, in, in.q_trial, out, out.q_trial, false, false, false);
       } catch (const std::exception&) {
         trial = std::numeric_limits<double>::infinity();
       }
@@ -1035,14 +1096,14 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
         accepted = true;
         break;
       }
-      out.q.swap(out.q_trial);
     }
     if (!accepted) {
       if (!reuse_factorisation) break;
       reuse_factorisation = false;
       continue;
     }
-    in.q.head(si) = in.q_trial.head(si);  // (the outer's trial is in place already)
+    in.q.head(si) = in.q_trial.head(si);
+    out.q.head(so_) = out.q_trial.head(so_);
     if (ci.walls) {
       requery_moved(ci, in);
       requery_moved(co, out);
@@ -1451,10 +1512,10 @@ void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs&
       }
       const int bw = order_pair(so.coaxial_max_bandwidth, in, rs);
       if (bw >= 0) {
-        StepContext co = context(r);
-        co.outer_side_energy = false;
+        StepContext co = context(r), ci = context(k);
+        co.pair = ci.pair = true;
         double residual = 0.0;
-        if (!pair_newton(model, context(k), co, in, rs, bw, stats.newton_iterations, residual))
+        if (!pair_newton(model, ci, co, in, rs, bw, stats.newton_iterations, residual))
           rs.step_failed = in.step_failed = true;
         rs.step_residual_N = in.step_residual_N = residual;
       } else {

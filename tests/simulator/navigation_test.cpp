@@ -145,9 +145,9 @@ InstrumentModel glidewire_model(const Scene& sc) {
   return m;
 }
 
-// the largest signed distance (mm, > 0 outside) of any simulated node of rod 0; no allocation
-double worst_outside_mm(const VesselModel& vessel, const SimState& st) {
-  const RodState& rs = st.rods[0];
+// the largest signed distance (mm, > 0 outside) of any simulated node of rod r; no allocation
+double worst_outside_mm(const VesselModel& vessel, const SimState& st, int r = 0) {
+  const RodState& rs = st.rods[static_cast<size_t>(r)];
   double worst = -std::numeric_limits<double>::infinity();
   for (int i = 0; i + 1 < rs.n; ++i) worst = std::max(worst, vessel.sdf_mm(rs.q.segment<3>(4 * i)));
   return worst;
@@ -291,6 +291,91 @@ TEST(Navigation, WithoutRotationTheAngledWirePassesTheRenalArteries) {
   EXPECT_LT(nearest_on(sc.aorta, tip).distance_mm, 10.0) << "tip at " << tip.transpose();
   EXPECT_GT(closest_mm, 20.0);
   EXPECT_EQ(st.stats.solver_failures, 0);
+  EXPECT_LE(worst, kMaxOutsideMm);
+}
+
+// the centreline path from the sheath up the right iliac and the aorta to the left renal ostium's
+// height, then out along the left renal artery to its target; `ostium_at_mm` returns the arc
+// length at which it leaves the aorta
+std::vector<Vector3d> path_to_left_renal(const Scene& sc, double& ostium_at_mm) {
+  std::vector<Vector3d> path{sc.sheath.point_mm};
+  double s = 0.0;
+  for (const Vector3d& p : sc.iliac)
+    if ((p - sc.iliac.front()).norm() > 8.0 + 1.0 && (p - sc.sheath.point_mm).dot(sc.sheath.direction) > 0.0) path.push_back(p);
+  const Vector3d ostium = sc.landmark("left_renal_ostium");
+  const Vector3d renal_root = nearest_on(sc.aorta, ostium).point;
+  for (const Vector3d& p : sc.aorta)
+    if (p.z() > path.back().z() + 0.5 && p.z() < renal_root.z()) path.push_back(p);
+  path.push_back(renal_root);
+  for (size_t k = 1; k < path.size(); ++k) s += (path[k] - path[k - 1]).norm();
+  ostium_at_mm = s;
+  std::vector<Vector3d> renal = sc.left_renal;
+  if ((renal.front() - ostium).norm() > (renal.back() - ostium).norm()) std::reverse(renal.begin(), renal.end());
+  const Vector3d target = sc.landmark("left_renal_target");
+  for (const Vector3d& p : renal) {
+    if ((p - renal_root).norm() < 1.0) continue;
+    path.push_back(p);
+    if ((p - target).norm() < 1.0) break;
+  }
+  return path;
+}
+
+// a coaxial pair in the phantom: the glidewire lies along the centreline into the left renal
+// artery (placed there, as after the navigation above), and the 5F Cobra catheter is advanced over
+// it from the sheath into the artery, the wire held; the catheter follows the wire into the branch,
+// neither leaves the lumen, and the wire stays where it is
+TEST(Navigation, ACatheterAdvancedOverTheWireFollowsItIntoTheLeftRenal) {
+  const Scene& sc = scene();
+  const InstrumentSpec wire = read_instrument(test::source_dir() / "scenarios" / "instruments" / "glidewire-035-angled.json");
+  const InstrumentSpec cobra = read_instrument(test::source_dir() / "scenarios" / "instruments" / "cobra-c2-5f.json");
+  InstrumentModel m;
+  RodDiscretisation d;
+  d.fine_length_mm = 60.0;
+  d.proximal_element_mm = 3.0;
+  d.max_nodes = 250;
+  m.rods.push_back(make_rod_model(cobra, sc.sheath, d));
+  m.rods.push_back(make_rod_model(wire, sc.sheath, d));
+  run_inside(m, 1, 0);
+  double ostium_at = 0.0;
+  const std::vector<Vector3d> path = path_to_left_renal(sc, ostium_at);
+  const double wire_depth = length_of(path) - 0.5;
+  SimState st = init_state(m, {20.0, wire_depth});
+  place_rod_along(m, st, 0, path);
+  place_rod_along(m, st, 1, path);
+  const Vector3d ostium = sc.landmark("left_renal_ostium"), target = sc.landmark("left_renal_target");
+  const Vector3d renal_dir = (target - ostium).normalized();
+  Inputs in;
+  in.instruments.resize(2);
+  in.instruments[0].depth_mm = 20.0;
+  in.instruments[1].depth_mm = wire_depth;
+  double worst = -1e9;
+  for (int k = 0; k < 300; ++k) step(m, sc.vessel, in, st);
+  const Vector3d wire_tip = st.rods[1].tip_mm;
+  // advance the catheter at 30 mm/s until its tip is 15 mm into the artery
+  in.instruments[0].depth_mode = InstrumentInput::Mode::kVelocity;
+  in.instruments[0].depth_speed_mm_per_s = 30.0;
+  const auto t0 = std::chrono::steady_clock::now();
+  int64_t k = 0;
+  for (; st.rods[0].depth_mm < ostium_at + 15.0 && k < 20000; ++k) {
+    step(m, sc.vessel, in, st);
+    if (k % 10 == 0) {
+      const double w0 = worst_outside_mm(sc.vessel, st, 0), w1 = worst_outside_mm(sc.vessel, st, 1);
+      if (tracing() && (std::max(w0, w1) > worst + 0.05 || k % 500 == 0))
+        std::printf("t %.3f cath depth %.1f w0 %.3f w1 %.3f resid %.3g its %d wall contacts %d coax %d\n", st.time_s, st.rods[0].depth_mm, w0, w1,
+                    st.stats.residual_N, st.stats.newton_iterations, st.stats.contacts, st.stats.coaxial_contacts);
+      worst = std::max({worst, w0, w1});
+    }
+    ASSERT_EQ(st.stats.solver_failures, 0) << "at t = " << st.time_s << " s";
+  }
+  const Vector3d tip = st.rods[0].tip_mm;
+  std::printf("catheter over wire: %lld steps in %.1f s, catheter depth %.1f mm (ostium at %.1f), tip %.1f mm into the artery, "
+              "%.2f mm from its centreline; wire tip moved %.2f mm; worst node outside %.3f mm; unconverged steps %lld\n",
+              static_cast<long long>(k), seconds_since(t0), st.rods[0].depth_mm, ostium_at, (tip - ostium).dot(renal_dir),
+              nearest_on(sc.left_renal, tip).distance_mm, (st.rods[1].tip_mm - wire_tip).norm(), worst,
+              static_cast<long long>(st.stats.unconverged_steps));
+  EXPECT_GT((tip - ostium).dot(renal_dir), 5.0);
+  EXPECT_LT(nearest_on(sc.left_renal, tip).distance_mm, 2.5);
+  EXPECT_LT((st.rods[1].tip_mm - wire_tip).norm(), 3.0);
   EXPECT_LE(worst, kMaxOutsideMm);
 }
 

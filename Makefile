@@ -65,9 +65,9 @@ tsan:
 bench: build
 	$(BUILD)/bin/vasculab_bench
 
-# the 10-minute random-input soak of a guidewire in the phantom, then any test labelled soak
+# the 10-minute random-input soaks in the phantom (a guidewire alone, then a wire inside a catheter), then any test labelled soak
 soak: build
-	VASCULAB_SOAK_SECONDS=600 $(BUILD)/bin/simulator_tests --gtest_filter='Navigation.RandomInputSoak*'
+	VASCULAB_SOAK_SECONDS=600 $(BUILD)/bin/simulator_tests --gtest_filter='Navigation.RandomInputSoak*:Navigation.CoaxialRandomInputSoak*'
 	cd $(BUILD) && ctest --output-on-failure -L soak
 
 clean:

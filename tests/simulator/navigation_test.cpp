@@ -2,7 +2,8 @@
 // the shipped angled glidewire, entering at the right femoral access, is steered into the left
 // renal artery by depth and roll alone (and, pushed without turning, passes it), and a seeded
 // random operator pushes, pulls and twists it for a minute (VASCULAB_SOAK_SECONDS; `make soak`
-// runs 600 s) without any node leaving the lumen by more than 0.2 mm. Set VASCULAB_NAV_TRACE=1
+// runs 600 s) without any node leaving the lumen by more than 0.2 mm; a 5F catheter follows the wire
+// into the renal artery, and a wire-in-catheter pair takes a random soak too. Set VASCULAB_NAV_TRACE=1
 // to print the controller's progress.
 #include <gtest/gtest.h>
 
@@ -434,6 +435,70 @@ TEST(Navigation, RandomInputSoakStaysInsideTheLumen) {
   EXPECT_EQ(st.stats.solver_failures, 0);
   EXPECT_EQ(st.stats.pool_full_steps, 0);
   EXPECT_LE(worst, kMaxOutsideMm);
+}
+
+// the random operator for a coaxial pair: the 5F Cobra and the glidewire inside it from the
+// femoral sheath, each heading for random depths (the wire's within 30 mm behind to 60 mm ahead
+// of the catheter's tip) at random speeds, the wire twisted at random rates; for 20 s
+// (VASCULAB_SOAK_SECONDS, as the wire's soak) no node of either leaves the lumen by more than 0.2 mm
+TEST(Navigation, CoaxialRandomInputSoakStaysInsideTheLumen) {
+  const Scene& sc = scene();
+  double seconds = 20.0;
+  if (const char* e = std::getenv("VASCULAB_SOAK_SECONDS")) seconds = std::atof(e);
+  ASSERT_GT(seconds, 0.0) << "VASCULAB_SOAK_SECONDS must be a positive number of seconds";
+  const InstrumentSpec wire = read_instrument(test::source_dir() / "scenarios" / "instruments" / "glidewire-035-angled.json");
+  const InstrumentSpec cobra = read_instrument(test::source_dir() / "scenarios" / "instruments" / "cobra-c2-5f.json");
+  InstrumentModel m;
+  RodDiscretisation d;
+  d.fine_length_mm = 60.0;
+  d.proximal_element_mm = 3.0;
+  d.max_nodes = 250;
+  m.rods.push_back(make_rod_model(cobra, sc.sheath, d));
+  m.rods.push_back(make_rod_model(wire, sc.sheath, d));
+  run_inside(m, 1, 0);
+  const double min_depth = 20.0, max_depth = sc.sheath_to_aortic_inlet_mm - 20.0;
+  SimState st = init_state(m, {min_depth, min_depth + 10.0});
+  Inputs in;
+  in.instruments.resize(2);
+  for (InstrumentInput& u : in.instruments) u.depth_mode = u.roll_mode = InstrumentInput::Mode::kVelocity;
+  std::mt19937_64 rng(20261222);
+  std::uniform_real_distribution<double> unit(0.0, 1.0), speed(2.0, 40.0), roll_rate(-6.0, 6.0), hold(0.05, 0.5);
+  const int64_t steps = static_cast<int64_t>(std::llround(seconds / m.solver.dt_s));
+  double goal[2] = {min_depth, min_depth}, v[2] = {10.0, 10.0}, next_twist_s = 0.0;
+  auto pick = [&](int r) {
+    const double cath = st.rods[0].depth_mm;
+    goal[r] = r == 0 ? min_depth + unit(rng) * (max_depth - 60.0 - min_depth)
+                     : std::clamp(cath - 30.0 + unit(rng) * 90.0, min_depth, max_depth);
+    v[r] = speed(rng);
+  };
+  pick(0);
+  pick(1);
+  double worst = -1e9, max_residual_N = 0.0;
+  int64_t goals = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int64_t k = 0; k < steps; ++k) {
+    for (int r = 0; r < 2; ++r) {
+      const double depth = st.rods[r].depth_mm;
+      if (std::abs(depth - goal[r]) < 1.0) pick(r), ++goals;
+      in.instruments[r].depth_speed_mm_per_s = std::copysign(v[r], goal[r] - depth);
+    }
+    if (st.time_s >= next_twist_s) in.instruments[1].roll_speed_rad_per_s = roll_rate(rng), next_twist_s = st.time_s + hold(rng);
+    step(m, sc.vessel, in, st);
+    max_residual_N = std::max(max_residual_N, st.stats.residual_N);
+    if (k % 10 == 0) {
+      const double w = std::max(worst_outside_mm(sc.vessel, st, 0), worst_outside_mm(sc.vessel, st, 1));
+      worst = std::max(worst, w);
+      ASSERT_LE(w, kMaxOutsideMm) << "at t = " << st.time_s << " s, depths " << st.rods[0].depth_mm << " and " << st.rods[1].depth_mm << " mm";
+      ASSERT_EQ(st.stats.solver_failures, 0) << "at t = " << st.time_s << " s";
+    }
+  }
+  std::printf("coaxial soak: %.0f s simulated (%lld steps) in %.1f s, worst node outside %.3f mm, %lld depth goals reached, "
+              "unconverged rod-steps %lld (largest residual %.3g N), Gauss-Seidel fallback steps %lld\n",
+              seconds, static_cast<long long>(steps), seconds_since(t0), worst, static_cast<long long>(goals),
+              static_cast<long long>(st.stats.unconverged_steps), max_residual_N, static_cast<long long>(st.stats.coaxial_fallback_steps));
+  EXPECT_EQ(st.stats.solver_failures, 0);
+  EXPECT_LE(worst, kMaxOutsideMm);
+  EXPECT_GT(goals, 4);
 }
 
 }  // namespace

@@ -232,6 +232,21 @@ TEST(Coaxial, FrictionBetweenThemIsCoulombAndResistsPullingTheWireBack) {
   EXPECT_GT(rough_ratio, 0.3 * 0.8);
 }
 
+TEST(Coaxial, ABandTooWideFallsBackToGaussSeidelSweepsAndCountsThem) {
+  // the pair system of two 1 mm rods needs a band of about 22: allowed 12, every step falls back
+  InstrumentModel m = pair_model(100, 300, 60, 30);
+  m.solver.coaxial_max_bandwidth = 12;
+  SimState st = init_state(m, {80, 40});
+  Inputs in = depths(80, 40);
+  in.instruments[1].depth_mode = InstrumentInput::Mode::kVelocity;
+  in.instruments[1].depth_speed_mm_per_s = 50.0;
+  for (int s = 0; s < 1000; ++s) step(m, VesselModel(), in, st);  // the wire out past the tip
+  EXPECT_EQ(st.stats.coaxial_fallback_steps, 1000);
+  EXPECT_EQ(st.stats.solver_failures, 0);
+  EXPECT_GT(st.rods[1].depth_mm, 85.0);
+  EXPECT_LT(worst_wire_offset(st), 0.05);
+}
+
 TEST(Coaxial, TheCoupledStepIsDeterministicAllocationFreeAndRestoresExactly) {
   const InstrumentModel m = pair_model(100, 300, 60, 30);
   SimState st = init_state(m, {60, 20});

@@ -225,6 +225,7 @@ struct StepContext {
   bool walls;
   double inertia_weight;  // 1 / (beta h^2)
   double drag_weight;     // 1 / h, 0 without damping
+  double internal_damping = 0.0;  // tau / h (Kelvin-Voigt, stiffness-proportional), 0 without damping
   Vector3d tip_force;
   double tip_torque;
   RodHessianMode hessian_mode;
@@ -588,6 +589,23 @@ double potential(const StepContext& cx, RodState& rs, const Eigen::VectorXd& q, 
   } else {
     phi = rod_energy(rs.rest, q.head(size), rs.frames);
   }
+  // internal (Kelvin-Voigt) damping as the Bregman distance of the elastic energy from the step's
+  // start, c [E(q) - E(q0) - grad E(q0) . (q - q0)] with c = tau / h: its gradient
+  // c (grad E(q) - grad E(q0)) is tau K v to first order (a damping moment tau EI dkappa/dt), its
+  // Hessian c K; exact within the Newton loop and one gradient per step
+  if (const double c = cx.internal_damping; c > 0.0) {
+    const double lin = rs.grad_prev.head(size).dot(q.head(size) - rs.q_prev.head(size));
+    phi = (1.0 + c) * phi - c * (rs.energy_prev + lin);
+    if (grad) grad->head(size) = (1.0 + c) * grad->head(size) - c * rs.grad_prev.head(size);
+    if (hess) {
+      const int bw = hess->bandwidth();
+      for (int i = 0; i < size; ++i)
+        for (int j = std::max(0, i - bw); j <= i; ++j) {
+          const double v = hess->get(i, j);
+          if (v != 0.0) hess->add(i, j, c * v);
+        }
+    }
+  }
   // inertia and drag of the free nodes and angles
   for (int i = 0; i < n - 2; ++i) {
     const double wm = cx.inertia_weight * rs.node_mass[i], wd = cx.drag_weight * rs.node_drag[i];
@@ -876,6 +894,8 @@ void begin_solve(const InstrumentModel& model, const StepContext& cx, RodState& 
     rs.q_hat[t] = bdf2 ? (4.0 * rs.q_prev[t] - rs.q_old[t]) / 3.0 + (2.0 * h / 9.0) * (4.0 * rs.v[t] - rs.v_old[t])
                        : rs.q_prev[t] + h * rs.v[t];
   set_fixed(*cx.m, rs, rs.q);
+  if (cx.internal_damping > 0.0)
+    rs.energy_prev = rod_energy_gradient_into(rs.rest, rs.q_prev.head(size), rs.frames, rs.grad_prev.head(size));
 }
 
 bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState& rs, int& iterations, double& residual) {
@@ -1226,6 +1246,9 @@ RodModel make_rod_model(const InstrumentSpec& spec, const Sheath& sheath, const 
   // sheath vertex's Voronoi region reaches half the ghost edge back)
   m.ghost_length_mm = 0.1 * disc.tip_element_mm;
   m.ea_N = spec.axial.kind == AxialModel::Kind::kStiff ? spec.axial.ea_N : kInextensibleEa_N;
+  double tau_length = 0.0, length = 0.0;
+  for (const InstrumentSection& sec : spec.sections) tau_length += sec.internal_damping_s * sec.length_mm, length += sec.length_mm;
+  m.damping_s = length > 0.0 ? tau_length / length : 0.0;
   // the grid: fine from the tip, then coarse, ending where the ghost edge still fits
   const double end = spec.total_length_mm - m.ghost_length_mm;
   m.grid_s_mm.push_back(0.0);
@@ -1345,7 +1368,7 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
                                             " nodes; the pool holds " + std::to_string(cap));
     rs.n = count + 2;
     const size_t qcap = static_cast<size_t>(4 * cap - 1);
-    for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.q_old, &rs.v_old, &rs.grad, &rs.dq, &rs.q_trial, &rs.q_hat})
+    for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.q_old, &rs.v_old, &rs.grad, &rs.dq, &rs.q_trial, &rs.q_hat, &rs.grad_prev})
       v->setZero(qcap);
     rs.node_s_mm.reserve(cap);
     rs.node_s_mm.assign(m.grid_s_mm.begin(), m.grid_s_mm.begin() + count);
@@ -1447,8 +1470,9 @@ void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs&
     const InstrumentInput& in = input_of(r);
     StepContext cx{&m, &model.contact, &vessel, walls,
                    so.quasi_static ? 0.0 : inertia_factor(so.integrator, rs.has_history) / (h * h),
-                   so.damping && !so.quasi_static ? 1.0 / h : 0.0, in.tip_force_N, in.tip_torque_Nmm,
+                   so.damping && !so.quasi_static ? 1.0 / h : 0.0, 0.0, in.tip_force_N, in.tip_torque_Nmm,
                    so.exact_hessian ? RodHessianMode::kExact : RodHessianMode::kGaussNewton};
+    cx.internal_damping = so.damping && !so.quasi_static ? m.damping_s / h : 0.0;
     if (m.inside >= 0 && m.inside < rods) cx.outer = &state.rods[m.inside];
     const int k = inner_of(r);
     if (k >= 0) cx.inner = &state.rods[k];

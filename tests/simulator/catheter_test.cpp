@@ -181,6 +181,55 @@ TEST(Catheter, UndampedFreeMotionKeepsItsEnergy) {
   EXPECT_EQ(st.stats.solver_failures, 0);
 }
 
+// the damping ratio of a released cantilever's free vibration (BDF2, no fluid drag), from the
+// decay of its tip's successive peaks, and the angular frequency from their spacing
+std::pair<double, double> free_vibration(double tau_s) {
+  InstrumentSpec spec = uniform_instrument(300, 10.0, 8.0, 0.9, 0.01, 0.0);
+  for (InstrumentSection& sec : spec.sections) sec.internal_damping_s = tau_s;
+  InstrumentModel m = free_model(spec, 1.0);
+  m.solver.integrator = Integrator::kBdf2;
+  m.solver.reuse_factorisation = false;
+  m.solver.max_newton_iterations = 20;
+  m.solver.force_tolerance_N = 1e-8;
+  SimState st = init_state(m, {100.0});
+  Inputs in;
+  in.instruments.resize(1);
+  in.instruments[0].depth_mm = 100.0;
+  in.instruments[0].tip_force_N = Vector3d(0, 0.001, 0);
+  InstrumentModel qs = m;
+  qs.solver.quasi_static = true;
+  for (int s = 0; s < 10; ++s) step(qs, VesselModel(), in, st);
+  in.instruments[0].tip_force_N.setZero();
+  const double y0 = m.rods[0].sheath.point_mm.y(), st0_y = st.rods[0].tip_mm.y() - y0;
+  std::vector<double> y;
+  for (int s = 0; s < 1300; ++s) {  // 2.3 periods
+    step(m, VesselModel(), in, st);
+    y.push_back(st.rods[0].tip_mm.y() - y0);
+  }
+  // released at rest from its largest deflection: the first peak is the start
+  std::vector<std::pair<int, double>> peaks{{-1, st0_y}};
+  for (size_t k = 1; k + 1 < y.size(); ++k)
+    if (y[k] > 0.0 && y[k] > y[k - 1] && y[k] >= y[k + 1]) peaks.push_back({static_cast<int>(k), y[k]});
+  EXPECT_GE(peaks.size(), 3u);
+  if (peaks.size() < 3) return {0.0, 0.0};
+  const double delta = std::log(peaks[0].second / peaks[2].second) / 2.0;
+  const double period_s = (peaks[2].first - peaks[0].first) * m.solver.dt_s / 2.0;
+  return {delta / std::sqrt(4.0 * kPi * kPi + delta * delta), 2.0 * kPi / period_s};
+}
+
+TEST(Catheter, InternalDampingGivesTheKelvinVoigtDampingRatio) {
+  // stiffness-proportional damping tau K: mode 1 decays with zeta = omega tau / 2
+  const auto [zeta0, omega0] = free_vibration(0.0);
+  EXPECT_LT(zeta0, 0.003);  // the integrator's own damping
+  EXPECT_NEAR(omega0, 3.516 * std::sqrt(10.0 / (1e-8 * std::pow(100.0, 4))), 0.03 * omega0);  // the cantilever's first mode
+  const double tau = 0.009;
+  const auto [zeta, omega] = free_vibration(tau);
+  std::printf("free vibration: omega %.3f rad/s, zeta %.5f undamped, %.5f with tau %.3f s (omega tau / 2 = %.5f)\n", omega0, zeta0, zeta, tau,
+              omega * tau / 2.0);
+  // less the integrator's own share
+  EXPECT_NEAR(zeta - zeta0, omega * tau / 2.0, 0.05 * omega * tau / 2.0) << "omega " << omega;
+}
+
 TEST(Catheter, SameInputsGiveBitIdenticalStatesAndACopyRestoresExactly) {
   const VesselModel floor = test::floor_at_minus_one();
   InstrumentModel m;

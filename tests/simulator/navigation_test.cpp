@@ -458,6 +458,11 @@ TEST(Navigation, CoaxialRandomInputSoakStaysInsideTheLumen) {
   run_inside(m, 1, 0);
   const double min_depth = 20.0, max_depth = sc.sheath_to_aortic_inlet_mm - 20.0;
   SimState st = init_state(m, {min_depth, min_depth + 10.0});
+  // both start along the iliac's centreline (the Cobra's rest curve would cross the iliac's wall)
+  double ostium_at = 0.0;
+  const std::vector<Vector3d> path = path_to_left_renal(sc, ostium_at);
+  place_rod_along(m, st, 0, path);
+  place_rod_along(m, st, 1, path);
   Inputs in;
   in.instruments.resize(2);
   for (InstrumentInput& u : in.instruments) u.depth_mode = u.roll_mode = InstrumentInput::Mode::kVelocity;

@@ -72,7 +72,7 @@ struct SolverOptions {
   Integrator integrator = Integrator::kBackwardEuler;
   int max_newton_iterations = 4;          ///< per step, >= 1
   double force_tolerance_N = 1e-4;        ///< stop when every free generalised force (N, N mm) is below this (0.1 mN: under what a haptic device resolves)
-  bool damping = true;                    ///< false: no fluid drag (undamped free motion)
+  bool damping = true;                    ///< false: no fluid drag and no internal damping (undamped free motion)
   /// true: no inertia and no drag, each step is the equilibrium under this step's inputs
   /// (verification scenes run to rest this way; friction keeps its stick anchors)
   bool quasi_static = false;
@@ -99,6 +99,10 @@ struct RodModel {
   std::vector<double> grid_s_mm;  ///< material arc length of each possible node from the tip, increasing
   double ghost_length_mm = 0.1;   ///< rest length of the sheath-to-ghost edge (a tenth of the tip element)
   double ea_N = 0;                ///< axial stiffness used (inextensible: 1e5 N)
+  /// Kelvin-Voigt retardation time applied (s): the sections' internal_damping_s averaged over the
+  /// instrument's length (the catalogue's instruments have one value each), as stiffness-
+  /// proportional damping of the whole rod (PHYSICS.md "Damping")
+  double damping_s = 0;
   int capacity_nodes = 0;         ///< node pool, including the sheath and ghost nodes
   int inside = -1;                ///< the instrument this one runs inside (a wire in a catheter), or -1: set by run_inside
 };
@@ -211,6 +215,8 @@ struct RodState {
   // work space (not part of the physical state)
   BandedLdlt hessian{1, 0};
   Eigen::VectorXd grad, dq, q_trial, q_hat;
+  Eigen::VectorXd grad_prev;        ///< the elastic energy's gradient at q_prev (internal damping)
+  double energy_prev = 0;           ///< the elastic energy at q_prev
   // a coaxial pair is solved as one banded system (in the outer's state): both rods' free
   // unknowns, node blocks ordered by distance from the sheath; pair_block: this rod's blocks there
   BandedLdlt pair_hessian{1, 0};

@@ -909,15 +909,19 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
   bool reuse_factorisation = false;
   double max_diag = 1.0;  // the last assembled Hessian's largest diagonal entry (scales a fallback step)
   for (;; ++it) {
-    // the gradient first: the Hessian (several times its cost) only when another step follows
-    const double phi = potential(cx, rs, rs.q, &rs.grad, nullptr);
+    // the gradient, with the Hessian in the same pass when a full Newton step is likely to follow
+    // (the first iteration, or the last residual far above the tolerance); otherwise the
+    // gradient alone first, and the Hessian only if the iterate is not converged
+    const bool full = !reuse_factorisation && it < so.max_newton_iterations;
+    const bool fused = full && (it == 0 || residual > 10.0 * so.force_tolerance_N);
+    const double phi = potential(cx, rs, rs.q, &rs.grad, fused ? &rs.hessian : nullptr);
     residual = rs.grad.head(nfree).cwiseAbs().maxCoeff();
     if (!std::isfinite(phi) || !std::isfinite(residual)) return false;
     // at least one Newton step every step: a residual under the tolerance still acts, so a slow
     // drift (a rod turning in free space) is never frozen by the stopping rule
     if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
-    if (!reuse_factorisation) {
-      potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
+    if (full) {
+      if (!fused) potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
       // an indefinite Hessian (a compressed or pre-curved rod far from rest) gets a growing
       // diagonal shift until it factorises without raised pivots (Levenberg-Marquardt), up to
       // 1000 times its largest diagonal entry
@@ -1062,17 +1066,24 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
   Eigen::VectorXd& g = out.pair_grad;
   double max_diag = 1.0;
   for (;; ++it) {
-    // the gradient first: the Hessian only when another step follows
-    double phi = potential(ci, in, in.q, &in.grad, nullptr) + potential(co, out, out.q, &out.grad, nullptr);
-    phi += pair_coupling(cc, in, in.q, out, out.q, true, false, false);
+    // the gradients, with the Hessians in the same pass when a full Newton step is likely to
+    // follow (as newton_solve)
+    const bool full = !reuse_factorisation && it < so.max_newton_iterations;
+    const bool fused = full && (it == 0 || residual > 10.0 * so.force_tolerance_N);
+    double phi = potential(ci, in, in.q, &in.grad, fused ? &in.hessian : nullptr) +
+                 potential(co, out, out.q, &out.grad, fused ? &out.hessian : nullptr);
+    if (fused) out.pair_hessian.resize(total, bw);
+    phi += pair_coupling(cc, in, in.q, out, out.q, true, fused, fused);
     residual = std::max(in.grad.head(fi).cwiseAbs().maxCoeff(), out.grad.head(fo).cwiseAbs().maxCoeff());
     if (!std::isfinite(phi) || !std::isfinite(residual)) return false;
     if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
-    if (!reuse_factorisation) {
-      potential(ci, in, in.q, &in.grad, &in.hessian);
-      potential(co, out, out.q, &out.grad, &out.hessian);
-      out.pair_hessian.resize(total, bw);
-      pair_coupling(cc, in, in.q, out, out.q, true, true, true);
+    if (full) {
+      if (!fused) {
+        potential(ci, in, in.q, &in.grad, &in.hessian);
+        potential(co, out, out.q, &out.grad, &out.hessian);
+        out.pair_hessian.resize(total, bw);
+        pair_coupling(cc, in, in.q, out, out.q, true, true, true);
+      }
       copy_into_pair(in, out, 0.0);
       // an indefinite Hessian gets a growing diagonal shift until it factorises (Levenberg-Marquardt)
       max_diag = 0.0;

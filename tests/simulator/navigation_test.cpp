@@ -158,6 +158,13 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// the p-th percentile (0..100) of the values (sorted in place)
+double percentile(std::vector<double>& v, double p) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(p / 100.0 * static_cast<double>(v.size())))];
+}
+
 TEST(Navigation, ThePhantomSceneHasTheSheathInsideTheIliacPointingUpIt) {
   const Scene& sc = scene();
   ASSERT_TRUE(sc.vessel.has_lumen());
@@ -404,6 +411,8 @@ TEST(Navigation, RandomInputSoakStaysInsideTheLumen) {
   double goal_mm = goal(rng), speed_mm_per_s = speed(rng), next_twist_s = 0;
   double worst = -1e9, worst_at_s = 0, max_depth_seen = 0, max_residual_N = 0;
   int64_t checks = 0, goals = 0;
+  std::vector<double> residuals;
+  residuals.reserve(static_cast<size_t>(steps));
   const auto t0 = std::chrono::steady_clock::now();
   for (int64_t k = 0; k < steps; ++k) {
     const double depth = st.rods[0].depth_mm;
@@ -413,6 +422,7 @@ TEST(Navigation, RandomInputSoakStaysInsideTheLumen) {
     step(m, sc.vessel, in, st);
     max_depth_seen = std::max(max_depth_seen, st.rods[0].depth_mm);
     max_residual_N = std::max(max_residual_N, st.stats.residual_N);
+    residuals.push_back(st.stats.residual_N);
     if (k % 10 == 0) {
       const double w = worst_outside_mm(sc.vessel, st);
       ++checks;
@@ -427,11 +437,11 @@ TEST(Navigation, RandomInputSoakStaysInsideTheLumen) {
                   st.rods[0].tip_mm.z(), worst, st.stats.contacts, static_cast<long long>(st.stats.unconverged_steps));
   }
   std::printf("soak: %.0f s simulated (%lld steps) in %.1f s, %lld checks, worst node outside %.3f mm at t = %.2f s, "
-              "%lld depth goals reached, deepest %.1f mm (limit %.1f), unconverged steps %lld (largest residual %.3g N), "
-              "rate-limited %lld\n",
+              "%lld depth goals reached, deepest %.1f mm (limit %.1f), unconverged steps %lld (residual median %.3g, p99 %.3g, "
+              "largest %.3g N), rate-limited %lld\n",
               seconds, static_cast<long long>(steps), seconds_since(t0), static_cast<long long>(checks), worst, worst_at_s,
-              static_cast<long long>(goals), max_depth_seen, max_depth, static_cast<long long>(st.stats.unconverged_steps), max_residual_N,
-              static_cast<long long>(st.stats.rate_limited_steps));
+              static_cast<long long>(goals), max_depth_seen, max_depth, static_cast<long long>(st.stats.unconverged_steps),
+              percentile(residuals, 50), percentile(residuals, 99), max_residual_N, static_cast<long long>(st.stats.rate_limited_steps));
   EXPECT_EQ(st.stats.solver_failures, 0);
   EXPECT_EQ(st.stats.pool_full_steps, 0);
   EXPECT_LE(worst, kMaxOutsideMm);
@@ -480,6 +490,8 @@ TEST(Navigation, CoaxialRandomInputSoakStaysInsideTheLumen) {
   pick(1);
   double worst = -1e9, max_residual_N = 0.0;
   int64_t goals = 0;
+  std::vector<double> residuals;
+  residuals.reserve(static_cast<size_t>(steps));
   const auto t0 = std::chrono::steady_clock::now();
   for (int64_t k = 0; k < steps; ++k) {
     for (int r = 0; r < 2; ++r) {
@@ -490,6 +502,7 @@ TEST(Navigation, CoaxialRandomInputSoakStaysInsideTheLumen) {
     if (st.time_s >= next_twist_s) in.instruments[1].roll_speed_rad_per_s = roll_rate(rng), next_twist_s = st.time_s + hold(rng);
     step(m, sc.vessel, in, st);
     max_residual_N = std::max(max_residual_N, st.stats.residual_N);
+    residuals.push_back(st.stats.residual_N);
     if (k % 10 == 0) {
       const double w = std::max(worst_outside_mm(sc.vessel, st, 0), worst_outside_mm(sc.vessel, st, 1));
       worst = std::max(worst, w);
@@ -498,9 +511,10 @@ TEST(Navigation, CoaxialRandomInputSoakStaysInsideTheLumen) {
     }
   }
   std::printf("coaxial soak: %.0f s simulated (%lld steps) in %.1f s, worst node outside %.3f mm, %lld depth goals reached, "
-              "unconverged rod-steps %lld (largest residual %.3g N), Gauss-Seidel fallback steps %lld\n",
+              "unconverged rod-steps %lld (residual median %.3g, p99 %.3g, largest %.3g N), Gauss-Seidel fallback steps %lld\n",
               seconds, static_cast<long long>(steps), seconds_since(t0), worst, static_cast<long long>(goals),
-              static_cast<long long>(st.stats.unconverged_steps), max_residual_N, static_cast<long long>(st.stats.coaxial_fallback_steps));
+              static_cast<long long>(st.stats.unconverged_steps), percentile(residuals, 50), percentile(residuals, 99), max_residual_N,
+              static_cast<long long>(st.stats.coaxial_fallback_steps));
   EXPECT_EQ(st.stats.solver_failures, 0);
   EXPECT_LE(worst, kMaxOutsideMm);
   EXPECT_GT(goals, 4);

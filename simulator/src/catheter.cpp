@@ -590,11 +590,11 @@ double potential(const StepContext& cx, RodState& rs, const Eigen::VectorXd& q, 
     phi = rod_energy(rs.rest, q.head(size), rs.frames);
   }
   // internal (Kelvin-Voigt) damping as the Bregman distance of the elastic energy from the step's
-  // start, c [E(q) - E(q0) - grad E(q0) . (q - q0)] with c = tau / h: its gradient
+  // starting iterate q0, c [E(q) - E(q0) - grad E(q0) . (q - q0)] with c = tau / h: its gradient
   // c (grad E(q) - grad E(q0)) is tau K v to first order (a damping moment tau EI dkappa/dt), its
   // Hessian c K; exact within the Newton loop and one gradient per step
   if (const double c = cx.internal_damping; c > 0.0) {
-    const double lin = rs.grad_prev.head(size).dot(q.head(size) - rs.q_prev.head(size));
+    const double lin = rs.grad_prev.head(size).dot(q.head(size) - rs.q_damp_ref.head(size));
     phi = (1.0 + c) * phi - c * (rs.energy_prev + lin);
     if (grad) grad->head(size) = (1.0 + c) * grad->head(size) - c * rs.grad_prev.head(size);
     if (hess) {
@@ -880,8 +880,18 @@ void set_fixed(const RodModel& m, RodState& rs, Eigen::VectorXd& q) {
 // Newton on the step's incremental potential from the current q (the other instruments held
 // where they are); false when the solve failed (degenerate rod). Adds its iterations to
 // `iterations` and leaves the free generalised force it ended with in `residual`.
-// Levenberg-Marquardt: diagonal shifts from 1e-8 to 1e3 times the largest diagonal entry
-constexpr int kShiftAttempts = 12;
+// Levenberg-Marquardt: the diagonal shift (relative to the largest diagonal entry) to use this
+// time, given the last one that factorised: none first when the last was none (or tiny), else a
+// decade below the last; growing tenfold up to 1e3 while `factorises(ratio)` says it did not
+// (the last try stands either way). Returns the ratio used.
+template <class F>
+double next_lm_shift(double last, F&& factorises) {
+  double ratio = last >= 1e-7 ? 0.1 * last : 0.0;
+  for (;;) {
+    if (factorises(ratio) || ratio >= 1e3) return ratio;
+    ratio = ratio == 0.0 ? 1e-8 : 10.0 * ratio;
+  }
+}
 
 // the inertial prediction (backward Euler q_n + h v_n; BDF2 from the two previous states) and the
 // fixed unknowns, before a step's Newton loop
@@ -894,8 +904,13 @@ void begin_solve(const InstrumentModel& model, const StepContext& cx, RodState& 
     rs.q_hat[t] = bdf2 ? (4.0 * rs.q_prev[t] - rs.q_old[t]) / 3.0 + (2.0 * h / 9.0) * (4.0 * rs.v[t] - rs.v_old[t])
                        : rs.q_prev[t] + h * rs.v[t];
   set_fixed(*cx.m, rs, rs.q);
-  if (cx.internal_damping > 0.0)
-    rs.energy_prev = rod_energy_gradient_into(rs.rest, rs.q_prev.head(size), rs.frames, rs.grad_prev.head(size));
+  // internal damping's reference: the step's starting iterate (the material slid along the rod
+  // and the proximal end moved), not q_prev, whose sheath edge still has the last step's length
+  // while its rest length already follows this step's depth
+  if (cx.internal_damping > 0.0) {
+    rs.q_damp_ref.head(size) = rs.q.head(size);
+    rs.energy_prev = rod_energy_gradient_into(rs.rest, rs.q.head(size), rs.frames, rs.grad_prev.head(size));
+  }
 }
 
 bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState& rs, int& iterations, double& residual) {
@@ -924,19 +939,19 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
       if (!fused) potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
       // an indefinite Hessian (a compressed or pre-curved rod far from rest) gets a growing
       // diagonal shift until it factorises without raised pivots (Levenberg-Marquardt), up to
-      // 1000 times its largest diagonal entry
+      // 1000 times its largest diagonal entry, starting a decade below the last one that did
       max_diag = 0.0;
       for (int t = 0; t < nfree; ++t) max_diag = std::max(max_diag, rs.hessian.get(t, t));
-      double shift = 0.0;
-      for (int attempt = 0; rs.hessian.factorize(1e-10) > 0 && attempt < kShiftAttempts; ++attempt) {
-        shift = shift == 0.0 ? 1e-8 * max_diag : shift * 10.0;
-        potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
-        for (int t = 0; t < nfree; ++t) rs.hessian.add(t, t, shift);
-      }
+      rs.lm_shift = next_lm_shift(rs.lm_shift, [&](double ratio) {
+        rs.factor = rs.hessian;  // same capacity: no allocation
+        if (ratio > 0.0)
+          for (int t = 0; t < nfree; ++t) rs.factor.add(t, t, ratio * max_diag);
+        return rs.factor.factorize(1e-10) == 0;
+      });
     }
     rs.dq.head(size) = -rs.grad.head(size);
     rs.dq.segment(nfree, size - nfree).setZero();
-    rs.hessian.solve(rs.dq.data());
+    rs.factor.solve(rs.dq.data());
     double slope = rs.grad.head(nfree).dot(rs.dq.head(nfree));
     if (!(slope < 0.0)) {
       // no descent (a factorisation that raised pivots all the same): a scaled gradient step
@@ -1089,13 +1104,20 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
       max_diag = 0.0;
       for (const RodState* rs : {&in, &out})
         for (int t = 0; t < free_count(*rs); ++t) max_diag = std::max(max_diag, rs->hessian.get(t, t));
-      double shift = 0.0;
-      for (int attempt = 0; out.pair_hessian.factorize(1e-10) > 0 && attempt < kShiftAttempts; ++attempt) {
-        shift = shift == 0.0 ? 1e-8 * max_diag : shift * 10.0;
-        out.pair_hessian.set_zero();
-        pair_coupling(cc, in, in.q, out, out.q, false, false, true);
-        copy_into_pair(in, out, shift);
-      }
+      bool first = true;
+      out.lm_shift = next_lm_shift(out.lm_shift, [&](double ratio) {
+        if (!first || ratio > 0.0) {
+          if (!first) {
+            out.pair_hessian.set_zero();
+            pair_coupling(cc, in, in.q, out, out.q, false, false, true);
+            copy_into_pair(in, out, ratio * max_diag);
+          } else {
+            for (int i = 0; i < total; ++i) out.pair_hessian.add(i, i, ratio * max_diag);
+          }
+        }
+        first = false;
+        return out.pair_hessian.factorize(1e-10) == 0;
+      });
     }
     for (int u = 0; u < fi; ++u) g[pair_index(in, u)] = -in.grad[u];
     for (int u = 0; u < fo; ++u) g[pair_index(out, u)] = -out.grad[u];
@@ -1379,7 +1401,7 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
                                             " nodes; the pool holds " + std::to_string(cap));
     rs.n = count + 2;
     const size_t qcap = static_cast<size_t>(4 * cap - 1);
-    for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.q_old, &rs.v_old, &rs.grad, &rs.dq, &rs.q_trial, &rs.q_hat, &rs.grad_prev})
+    for (Eigen::VectorXd* v : {&rs.q, &rs.q_prev, &rs.v, &rs.q_old, &rs.v_old, &rs.grad, &rs.dq, &rs.q_trial, &rs.q_hat, &rs.grad_prev, &rs.q_damp_ref})
       v->setZero(qcap);
     rs.node_s_mm.reserve(cap);
     rs.node_s_mm.assign(m.grid_s_mm.begin(), m.grid_s_mm.begin() + count);
@@ -1424,6 +1446,7 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
     rs.links.assign(2 * static_cast<size_t>(n), CoaxialLink{});
     rs.pair_block.assign(static_cast<size_t>(cap), 0);
     rs.hessian = BandedLdlt(4 * cap - 1, kRodHessianBandwidth);
+    rs.factor = rs.hessian;
     contact_capacity += (m.inside >= 0 ? 4 : 2) * static_cast<size_t>(cap);  // wall slots, and links
     st.rods.push_back(std::move(rs));
   }

@@ -82,6 +82,7 @@ void fields(Io& io, SimState& s) {
     io.value(r.depth_mm);
     io.value(r.roll_rad);
     io.value(r.has_history);
+    io.value(r.lm_shift);
     for (Eigen::VectorXd* v : {&r.q, &r.q_prev, &r.v, &r.q_old, &r.v_old}) io.array(v->data(), size);
     io.list(r.frames.tangent, n - 1);
     io.list(r.frames.d1, n - 1);

@@ -80,7 +80,7 @@ struct SolverOptions {
   /// its positive semi-definite Gauss-Newton part (rod_hessian.h)
   bool exact_hessian = true;
   /// after a full Newton step, take the next one with the same factorised matrix (a chord step)
-  bool reuse_factorisation = true;
+  bool reuse_factorisation = false;
   /// coaxial instruments are solved together, as one banded system whose band follows from how
   /// their nodes interleave; when that band would exceed `coaxial_max_bandwidth` (very unequal
   /// element lengths) the step falls back to this many block Gauss-Seidel sweeps (each a Newton
@@ -213,10 +213,13 @@ struct RodState {
   double axial_force_N = 0, torque_Nmm = 0;
   Eigen::Vector3d tip_mm = Eigen::Vector3d::Zero(), tip_direction = Eigen::Vector3d::Zero();
   // work space (not part of the physical state)
-  BandedLdlt hessian{1, 0};
+  BandedLdlt hessian{1, 0};         ///< the assembled Hessian
+  BandedLdlt factor{1, 0};          ///< its factorised copy (with the Levenberg-Marquardt shift)
+  double lm_shift = 0;              ///< the last shift that factorised, relative to the largest diagonal entry
   Eigen::VectorXd grad, dq, q_trial, q_hat;
-  Eigen::VectorXd grad_prev;        ///< the elastic energy's gradient at q_prev (internal damping)
-  double energy_prev = 0;           ///< the elastic energy at q_prev
+  Eigen::VectorXd grad_prev;        ///< the elastic energy's gradient at q_damp_ref (internal damping)
+  Eigen::VectorXd q_damp_ref;       ///< the step's starting iterate (internal damping's reference)
+  double energy_prev = 0;           ///< the elastic energy at q_damp_ref
   // a coaxial pair is solved as one banded system (in the outer's state): both rods' free
   // unknowns, node blocks ordered by distance from the sheath; pair_block: this rod's blocks there
   BandedLdlt pair_hessian{1, 0};

@@ -364,8 +364,11 @@ TEST(Navigation, ACatheterAdvancedOverTheWireFollowsItIntoTheLeftRenal) {
   in.instruments[0].depth_speed_mm_per_s = 30.0;
   const auto t0 = std::chrono::steady_clock::now();
   int64_t k = 0;
+  std::vector<double> residuals;
+  residuals.reserve(20000);
   for (; st.rods[0].depth_mm < ostium_at + 15.0 && k < 20000; ++k) {
     step(m, sc.vessel, in, st);
+    residuals.push_back(st.stats.residual_N);
     if (k % 10 == 0) {
       const double w0 = worst_outside_mm(sc.vessel, st, 0), w1 = worst_outside_mm(sc.vessel, st, 1);
       if (tracing() && (std::max(w0, w1) > worst + 0.05 || k % 500 == 0))
@@ -377,10 +380,11 @@ TEST(Navigation, ACatheterAdvancedOverTheWireFollowsItIntoTheLeftRenal) {
   }
   const Vector3d tip = st.rods[0].tip_mm;
   std::printf("catheter over wire: %lld steps in %.1f s, catheter depth %.1f mm (ostium at %.1f), tip %.1f mm into the artery, "
-              "%.2f mm from its centreline; wire tip moved %.2f mm; worst node outside %.3f mm; unconverged steps %lld\n",
+              "%.2f mm from its centreline; wire tip moved %.2f mm; worst node outside %.3f mm; unconverged rod-steps %lld "
+              "(residual median %.3g, p99 %.3g N)\n",
               static_cast<long long>(k), seconds_since(t0), st.rods[0].depth_mm, ostium_at, (tip - ostium).dot(renal_dir),
               nearest_on(sc.left_renal, tip).distance_mm, (st.rods[1].tip_mm - wire_tip).norm(), worst,
-              static_cast<long long>(st.stats.unconverged_steps));
+              static_cast<long long>(st.stats.unconverged_steps), percentile(residuals, 50), percentile(residuals, 99));
   EXPECT_GT((tip - ostium).dot(renal_dir), 5.0);
   EXPECT_LT(nearest_on(sc.left_renal, tip).distance_mm, 2.5);
   EXPECT_LT((st.rods[1].tip_mm - wire_tip).norm(), 3.0);

@@ -79,7 +79,9 @@ struct SolverOptions {
   /// the rod's exact Hessian (indefinite away from rest: shifted until it factorises) instead of
   /// its positive semi-definite Gauss-Newton part (rod_hessian.h)
   bool exact_hessian = true;
-  /// after a full Newton step, take the next one with the same factorised matrix (a chord step)
+  /// after a full Newton step, take the next one with the same factorised matrix (a chord step):
+  /// cheaper per iteration, but off by default: in wall contact it left the stiff axial mode
+  /// unconverged (the wire soak's residual p99 147 N against 0.64 N with full steps)
   bool reuse_factorisation = false;
   /// coaxial instruments are solved together, as one banded system whose band follows from how
   /// their nodes interleave; when that band would exceed `coaxial_max_bandwidth` (very unequal

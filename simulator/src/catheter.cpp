@@ -913,6 +913,23 @@ void begin_solve(const InstrumentModel& model, const StepContext& cx, RodState& 
   }
 }
 
+// Armijo backtracking from step fraction alpha (halved up to 12 times): `trial_energy(alpha)` sets
+// the trial iterate and returns its potential (a throw or a non-finite value rejects it). True
+// when a fraction was accepted, the trial iterate then holding it.
+template <class F>
+bool backtrack(double phi, double slope, double alpha, F&& trial_energy) {
+  for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
+    double trial = std::numeric_limits<double>::infinity();
+    try {
+      trial = trial_energy(alpha);
+    } catch (const std::exception&) {
+      trial = std::numeric_limits<double>::infinity();
+    }
+    if (std::isfinite(trial) && trial <= phi + 1e-4 * alpha * std::min(slope, 0.0) + 1e-12 * std::abs(phi)) return true;
+  }
+  return false;
+}
+
 bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState& rs, int& iterations, double& residual) {
   const SolverOptions& so = model.solver;
   const int n = rs.n, size = 4 * n - 1, nfree = free_count(rs);
@@ -959,21 +976,13 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
       slope = rs.grad.head(nfree).dot(rs.dq.head(nfree));
     }
     // backtracking line search on the potential
-    double alpha = cx.walls ? std::max(free_point_step_limit(rs), 1e-6) : 1.0;
-    bool accepted = false;
-    for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
-      rs.q_trial.head(size) = rs.q.head(size) + alpha * rs.dq.head(size);
-      double trial = std::numeric_limits<double>::infinity();
-      try {
-        trial = potential(cx, rs, rs.q_trial, nullptr, nullptr);
-      } catch (const std::exception&) {
-        trial = std::numeric_limits<double>::infinity();
-      }
-      if (std::isfinite(trial) && trial <= phi + 1e-4 * alpha * std::min(slope, 0.0) + 1e-12 * std::abs(phi)) {
-        accepted = true;
-        break;
-      }
-    }
+    const double alpha0 = cx.walls ? std::max(free_point_step_limit(rs), 1e-6) : 1.0;
+    double alpha = alpha0;
+    const bool accepted = backtrack(phi, slope, alpha0, [&](double a) {
+      alpha = a;
+      rs.q_trial.head(size) = rs.q.head(size) + a * rs.dq.head(size);
+      return potential(cx, rs, rs.q_trial, nullptr, nullptr);
+    });
     if (!accepted) {
       if (!reuse_factorisation) break;
       reuse_factorisation = false;  // the old matrix misled: assemble a fresh one and retry
@@ -1133,23 +1142,15 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
       out.dq.head(fo) = scale * out.grad.head(fo);
       slope = in.grad.head(fi).dot(in.dq.head(fi)) + out.grad.head(fo).dot(out.dq.head(fo));
     }
-    double alpha = ci.walls ? std::max(std::min(free_point_step_limit(in), free_point_step_limit(out)), 1e-6) : 1.0;
-    bool accepted = false;
-    for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
-      in.q_trial.head(si) = in.q.head(si) + alpha * in.dq.head(si);
-      out.q_trial.head(so_) = out.q.head(so_) + alpha * out.dq.head(so_);
-      double trial = std::numeric_limits<double>::infinity();
-      try {
-        trial = potential(ci, in, in.q_trial, nullptr, nullptr) + potential(co, out, out.q_trial, nullptr, nullptr) +
-                pair_coupling(cc, in, in.q_trial, out, out.q_trial, false, false, false);
-      } catch (const std::exception&) {
-        trial = std::numeric_limits<double>::infinity();
-      }
-      if (std::isfinite(trial) && trial <= phi + 1e-4 * alpha * std::min(slope, 0.0) + 1e-12 * std::abs(phi)) {
-        accepted = true;
-        break;
-      }
-    }
+    const double alpha0 = ci.walls ? std::max(std::min(free_point_step_limit(in), free_point_step_limit(out)), 1e-6) : 1.0;
+    double alpha = alpha0;
+    const bool accepted = backtrack(phi, slope, alpha0, [&](double a) {
+      alpha = a;
+      in.q_trial.head(si) = in.q.head(si) + a * in.dq.head(si);
+      out.q_trial.head(so_) = out.q.head(so_) + a * out.dq.head(so_);
+      return potential(ci, in, in.q_trial, nullptr, nullptr) + potential(co, out, out.q_trial, nullptr, nullptr) +
+             pair_coupling(*ci.contact, in, in.q_trial, out, out.q_trial, false, false, false);
+    });
     if (!accepted) {
       if (!reuse_factorisation) break;
       reuse_factorisation = false;

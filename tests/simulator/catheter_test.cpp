@@ -151,23 +151,38 @@ TEST(Catheter, SlidingOnAFlatWallCostsMuTimesTheNormalForceAndBelowTheStaticLimi
   EXPECT_GT(st.rods[0].tip_mm.y() - before[0].y(), 0.5);
 }
 
-TEST(Catheter, UndampedFreeMotionKeepsItsEnergy) {
-  // a cantilever bent by a tip load, released: BDF2 steps, no drag
-  InstrumentModel m = free_model(uniform_instrument(300, 10.0, 8.0, 0.9, 0.01, 0.0), 1.0);
+// a 100 mm cantilever (EI 10 N mm^2, 0.01 g/mm, no fluid drag) for free-vibration tests: BDF2,
+// full Newton steps; each section's internal damping tau_s
+InstrumentModel vibration_model(double tau_s) {
+  InstrumentSpec spec = uniform_instrument(300, 10.0, 8.0, 0.9, 0.01, 0.0);
+  for (InstrumentSection& sec : spec.sections) sec.internal_damping_s = tau_s;
+  InstrumentModel m = free_model(spec, 1.0);
   m.solver.integrator = Integrator::kBdf2;
-  m.solver.reuse_factorisation = false;  // full Newton steps: the test is of the integrator
-  m.solver.damping = false;
+  m.solver.reuse_factorisation = false;
   m.solver.max_newton_iterations = 20;
   m.solver.force_tolerance_N = 1e-8;
+  return m;
+}
+
+// its state bent at rest by a 1 mN tip load (quasi-static steps), and inputs that release it
+SimState bent_and_released(const InstrumentModel& m, Inputs& in) {
   SimState st = init_state(m, {100.0});
-  Inputs in;
-  in.instruments.resize(1);
+  in.instruments.assign(1, InstrumentInput{});
   in.instruments[0].depth_mm = 100.0;
   in.instruments[0].tip_force_N = Vector3d(0, 0.001, 0);
   InstrumentModel qs = m;
   qs.solver.quasi_static = true;
   for (int s = 0; s < 10; ++s) step(qs, VesselModel(), in, st);
   in.instruments[0].tip_force_N.setZero();
+  return st;
+}
+
+TEST(Catheter, UndampedFreeMotionKeepsItsEnergy) {
+  // a cantilever bent by a tip load, released: BDF2 steps, no drag
+  InstrumentModel m = vibration_model(0.0);
+  m.solver.damping = false;
+  Inputs in;
+  SimState st = bent_and_released(m, in);
   const double e0 = rod_mechanical_energy(m, st, 0);
   ASSERT_GT(e0, 1e-4);
   double worst = 0.0, last = 0.0;
@@ -184,22 +199,9 @@ TEST(Catheter, UndampedFreeMotionKeepsItsEnergy) {
 // the damping ratio of a released cantilever's free vibration (BDF2, no fluid drag), from the
 // decay of its tip's successive peaks, and the angular frequency from their spacing
 std::pair<double, double> free_vibration(double tau_s) {
-  InstrumentSpec spec = uniform_instrument(300, 10.0, 8.0, 0.9, 0.01, 0.0);
-  for (InstrumentSection& sec : spec.sections) sec.internal_damping_s = tau_s;
-  InstrumentModel m = free_model(spec, 1.0);
-  m.solver.integrator = Integrator::kBdf2;
-  m.solver.reuse_factorisation = false;
-  m.solver.max_newton_iterations = 20;
-  m.solver.force_tolerance_N = 1e-8;
-  SimState st = init_state(m, {100.0});
+  const InstrumentModel m = vibration_model(tau_s);
   Inputs in;
-  in.instruments.resize(1);
-  in.instruments[0].depth_mm = 100.0;
-  in.instruments[0].tip_force_N = Vector3d(0, 0.001, 0);
-  InstrumentModel qs = m;
-  qs.solver.quasi_static = true;
-  for (int s = 0; s < 10; ++s) step(qs, VesselModel(), in, st);
-  in.instruments[0].tip_force_N.setZero();
+  SimState st = bent_and_released(m, in);
   const double y0 = m.rods[0].sheath.point_mm.y(), st0_y = st.rods[0].tip_mm.y() - y0;
   std::vector<double> y;
   for (int s = 0; s < 1300; ++s) {  // 2.3 periods

@@ -134,6 +134,21 @@ const Scene& scene() {
   return s;
 }
 
+// the shipped 5F Cobra (rod 0) holding the glidewire (rod 1), both cut as glidewire_model's
+InstrumentModel cobra_over_glidewire_model(const Scene& sc) {
+  const InstrumentSpec wire = read_instrument(test::source_dir() / "scenarios" / "instruments" / "glidewire-035-angled.json");
+  const InstrumentSpec cobra = read_instrument(test::source_dir() / "scenarios" / "instruments" / "cobra-c2-5f.json");
+  InstrumentModel m;
+  RodDiscretisation d;
+  d.fine_length_mm = 60.0;
+  d.proximal_element_mm = 3.0;
+  d.max_nodes = 250;
+  m.rods.push_back(make_rod_model(cobra, sc.sheath, d));
+  m.rods.push_back(make_rod_model(wire, sc.sheath, d));
+  run_inside(m, 1, 0);
+  return m;
+}
+
 InstrumentModel glidewire_model(const Scene& sc) {
   const InstrumentSpec wire =
       read_instrument(test::source_dir() / "scenarios" / "instruments" / "glidewire-035-angled.json");
@@ -334,16 +349,7 @@ std::vector<Vector3d> path_to_left_renal(const Scene& sc, double& ostium_at_mm) 
 // neither leaves the lumen, and the wire stays where it is
 TEST(Navigation, ACatheterAdvancedOverTheWireFollowsItIntoTheLeftRenal) {
   const Scene& sc = scene();
-  const InstrumentSpec wire = read_instrument(test::source_dir() / "scenarios" / "instruments" / "glidewire-035-angled.json");
-  const InstrumentSpec cobra = read_instrument(test::source_dir() / "scenarios" / "instruments" / "cobra-c2-5f.json");
-  InstrumentModel m;
-  RodDiscretisation d;
-  d.fine_length_mm = 60.0;
-  d.proximal_element_mm = 3.0;
-  d.max_nodes = 250;
-  m.rods.push_back(make_rod_model(cobra, sc.sheath, d));
-  m.rods.push_back(make_rod_model(wire, sc.sheath, d));
-  run_inside(m, 1, 0);
+  const InstrumentModel m = cobra_over_glidewire_model(sc);
   double ostium_at = 0.0;
   const std::vector<Vector3d> path = path_to_left_renal(sc, ostium_at);
   const double wire_depth = length_of(path) - 0.5;
@@ -460,16 +466,7 @@ TEST(Navigation, CoaxialRandomInputSoakStaysInsideTheLumen) {
   double seconds = 20.0;
   if (const char* e = std::getenv("VASCULAB_SOAK_SECONDS")) seconds = std::atof(e);
   ASSERT_GT(seconds, 0.0) << "VASCULAB_SOAK_SECONDS must be a positive number of seconds";
-  const InstrumentSpec wire = read_instrument(test::source_dir() / "scenarios" / "instruments" / "glidewire-035-angled.json");
-  const InstrumentSpec cobra = read_instrument(test::source_dir() / "scenarios" / "instruments" / "cobra-c2-5f.json");
-  InstrumentModel m;
-  RodDiscretisation d;
-  d.fine_length_mm = 60.0;
-  d.proximal_element_mm = 3.0;
-  d.max_nodes = 250;
-  m.rods.push_back(make_rod_model(cobra, sc.sheath, d));
-  m.rods.push_back(make_rod_model(wire, sc.sheath, d));
-  run_inside(m, 1, 0);
+  const InstrumentModel m = cobra_over_glidewire_model(sc);
   const double min_depth = 20.0, max_depth = sc.sheath_to_aortic_inlet_mm - 20.0;
   SimState st = init_state(m, {min_depth, min_depth + 10.0});
   // both start along the iliac's centreline (the Cobra's rest curve would cross the iliac's wall)

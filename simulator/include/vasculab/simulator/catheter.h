@@ -49,7 +49,7 @@ struct ContactOptions {
   double margin_mm = 0.5;                      ///< points this close to the wall are tracked, >= 0
   double event_force_N = 0.5;                  ///< a contact above this normal force is a wall-force event, > 0
   /// Coulomb coefficients against the vessel wall per coating (index Coating): static and kinetic,
-  /// static >= kinetic >= 0. Estimates, see scenarios/instruments/README.md.
+  /// static >= kinetic >= 0. Estimates, not measurements (PHYSICS.md "Friction coefficients").
   double mu_static[4] = {0.25, 0.05, 0.12, 0.15};
   double mu_kinetic[4] = {0.18, 0.03, 0.08, 0.10};
   bool enabled = true;  ///< false: no wall at all (instruments in free space)
@@ -57,7 +57,7 @@ struct ContactOptions {
   /// (across the axis; its force is the normal force for their friction), > 0
   double coaxial_stiffness_N_per_mm = 200.0;
   /// Coulomb coefficients between an inner instrument and the lumen of the outer one, static >=
-  /// kinetic >= 0 (estimates for a wire in a catheter's polymer lumen, scenarios/instruments/README.md)
+  /// kinetic >= 0 (estimates for a wire in a catheter's polymer lumen, PHYSICS.md "Friction coefficients")
   double coaxial_mu_static = 0.10;
   double coaxial_mu_kinetic = 0.07;
 };

@@ -459,7 +459,7 @@ TEST(Navigation, RandomInputSoakStaysInsideTheLumen) {
 
 // the random operator for a coaxial pair: the 5F Cobra and the glidewire inside it from the
 // femoral sheath, each heading for random depths (the wire's within 30 mm behind to 60 mm ahead
-// of the catheter's tip) at random speeds, the wire twisted at random rates; for 20 s
+// of the catheter's tip) at random speeds, both twisted at random rates; for 20 s
 // (VASCULAB_SOAK_SECONDS, as the wire's soak) no node of either leaves the lumen by more than 0.2 mm
 TEST(Navigation, CoaxialRandomInputSoakStaysInsideTheLumen) {
   const Scene& sc = scene();
@@ -500,7 +500,11 @@ TEST(Navigation, CoaxialRandomInputSoakStaysInsideTheLumen) {
       if (std::abs(depth - goal[r]) < 1.0) pick(r), ++goals;
       in.instruments[r].depth_speed_mm_per_s = std::copysign(v[r], goal[r] - depth);
     }
-    if (st.time_s >= next_twist_s) in.instruments[1].roll_speed_rad_per_s = roll_rate(rng), next_twist_s = st.time_s + hold(rng);
+    if (st.time_s >= next_twist_s) {
+      in.instruments[1].roll_speed_rad_per_s = roll_rate(rng);
+      in.instruments[0].roll_speed_rad_per_s = 0.5 * roll_rate(rng);
+      next_twist_s = st.time_s + hold(rng);
+    }
     step(m, sc.vessel, in, st);
     max_residual_N = std::max(max_residual_N, st.stats.residual_N);
     residuals.push_back(st.stats.residual_N);

@@ -1,6 +1,7 @@
 // The banded L D L^T a rod's Newton step solves: 512 nodes x (3 positions + 1 angle) = 2048
 // unknowns, bandwidth 10 (a rod's Hessian) or 11, assembled, factorised and solved once per
-// iteration. BM_BandedLdltRowwise is the row-by-row factorisation BandedLdlt used before its
+// iteration; and the coaxial pair's system (both rods' unknowns interleaved), bandwidths about 15
+// to 26. BM_BandedLdltRowwise is the row-by-row factorisation BandedLdlt used before its
 // column kernels, kept here so that every run measures the old code beside the new.
 #include <benchmark/benchmark.h>
 
@@ -98,9 +99,35 @@ void factor_solve(benchmark::State& state) {
 }
 void BM_BandedLdltFactorSolve(benchmark::State& state) { factor_solve<vasculab::BandedLdlt>(state); }
 void BM_BandedLdltRowwise(benchmark::State& state) { factor_solve<RowwiseLdlt>(state); }
-// bandwidth 9 takes the generic loop (no compile-time kernel)
-BENCHMARK(BM_BandedLdltFactorSolve)->Args({2048, 10})->Args({2048, 11})->Args({2048, 9})->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_BandedLdltRowwise)->Args({2048, 10})->Args({2048, 11})->Args({2048, 9})->Unit(benchmark::kMicrosecond);
+// the solve alone (a chord step reuses the factorisation)
+void BM_BandedLdltSolve(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0)), bw = static_cast<int>(state.range(1));
+  vasculab::BandedLdlt a(n, bw);
+  for (int i = 0; i < n; ++i)
+    for (int j = std::max(0, i - bw); j <= i; ++j) a.add(i, j, entry(i, j, bw));
+  a.factorize();
+  std::vector<double> b(static_cast<size_t>(n), 1.0);
+  for (auto _ : state) {
+    a.solve(b.data());
+    benchmark::DoNotOptimize(b.data());
+  }
+}
+// bandwidth 9 takes the generic loop (no compile-time kernel); 15, 22 and 26 the coaxial pair's
+BENCHMARK(BM_BandedLdltFactorSolve)
+    ->Args({2048, 10})
+    ->Args({2048, 11})
+    ->Args({2048, 9})
+    ->Args({2048, 15})
+    ->Args({2048, 22})
+    ->Args({2048, 26})
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_BandedLdltSolve)->Args({2048, 10})->Args({2048, 15})->Args({2048, 22})->Args({2048, 26})->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_BandedLdltRowwise)
+    ->Args({2048, 10})
+    ->Args({2048, 11})
+    ->Args({2048, 9})
+    ->Args({2048, 22})
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_BandedLdltRodSized)->Args({2048, 10})->Args({2048, 11})->Args({1024, 11})->Unit(benchmark::kMicrosecond);
 
 }  // namespace

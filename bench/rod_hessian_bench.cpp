@@ -1,5 +1,5 @@
 // The hand-written fused energy + gradient + Hessian (rod_hessian.h), both modes, next to the
-// automatic-differentiation Hessian and the gradient of rod_energy.h, on a rod of N nodes bent
+// automatic-differentiation Hessian, the gradient and the energy alone of rod_energy.h, on a rod of N nodes bent
 // into a gentle helix with a curved, twisted rest shape and frames lagging the state, as one
 // Newton iteration of a step evaluates them.
 #include <benchmark/benchmark.h>
@@ -75,6 +75,14 @@ void BM_RodHessianGradientOnly(benchmark::State& state) {
   state.counters["nodes"] = static_cast<double>(state.range(0));
 }
 BENCHMARK(BM_RodHessianGradientOnly)->Arg(256)->Arg(512)->Unit(benchmark::kMicrosecond);
+
+// rod_energy alone (the line search's evaluations) on the same rod, frames lagging
+void BM_RodHessianEnergyOnly(benchmark::State& state) {
+  const Rod r = helix_rod(static_cast<int>(state.range(0)));
+  for (auto _ : state) benchmark::DoNotOptimize(vasculab::rod_energy(r.rest, r.q, r.frames));
+  state.counters["nodes"] = static_cast<double>(state.range(0));
+}
+BENCHMARK(BM_RodHessianEnergyOnly)->Arg(256)->Arg(512)->Unit(benchmark::kMicrosecond);
 
 void BM_RodHessianGradientAutodiff(benchmark::State& state) {
   const Rod r = helix_rod(static_cast<int>(state.range(0)));

@@ -3,13 +3,17 @@
 // contiguous memory. Bandwidths 7, 10 and 11 run a kernel unrolled at compile time that takes two
 // pivots per pass over pairs of doubles (in AVX2 encoding where the CPU has it); it does the same
 // operations, in the same order, as the generic loop, which handles every other bandwidth and the
-// last columns of every matrix. The solve sweeps are unrolled likewise.
+// last columns of those matrices. Bandwidths 12 to 32 (the coaxial pair's system) run a
+// left-looking kernel per bandwidth, 4 rows per vector operation, again in the generic loop's
+// order. The solve sweeps are unrolled likewise.
 #include "vasculab/simulator/banded.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <utility>
 
 #include "vasculab/common/error.h"
 
@@ -27,8 +31,15 @@ Pair load(const double* p) {
 void store(double* p, Pair v) { std::memcpy(p, &v, sizeof v); }
 Pair both(double x) { return Pair{x, x}; }
 
-// entries per column: bandwidth + 1 rounded up to even, so that every column starts on a pair
-constexpr int stride_for(int bandwidth) { return (bandwidth + 2) & ~1; }
+// entries per column: bandwidth + 1 rounded up to even, so that every column starts on a pair;
+// from kWideMin up, bandwidth + 4 rounded up to a multiple of 4: at least 3 zero entries below
+// each column, so that the wide kernels read whole groups of 4 past a column's end
+constexpr int kWideMin = 12, kWideMax = 32;  // bandwidths of the wide kernels
+constexpr int stride_for(int bandwidth) { return bandwidth < kWideMin ? (bandwidth + 2) & ~1 : (bandwidth + 7) & ~3; }
+// columns of unscaled pivots the wide kernels keep (two windows of the bandwidth)
+constexpr int wide_work_for(int bandwidth) {
+  return bandwidth < kWideMin ? 0 : 2 * std::min(bandwidth, kWideMax) * stride_for(std::min(bandwidth, kWideMax));
+}
 
 // a pivot below `floor`, or NaN, is raised to it and counted
 inline double raised_pivot(double d, double floor, int& raised) {
@@ -150,6 +161,129 @@ int factor_kernel(int path, double* band, double* inv_d, int n, double floor, in
   return factor_pairs_portable<BW>(band, inv_d, n, floor, k_end);
 }
 
+// wide bands (kWideMin..kWideMax), left-looking: column j is formed at once from the BW columns
+// before it, in registers, then scaled and stored. Column j loses L(j, k) times the unscaled
+// column k (U = L D, kept in `work`) for k = j - BW .. j - 1 in that order: the right-looking
+// loop's operations in its order, so the factors equal factor_columns' (up to the sign of zero).
+// `work` holds U of columns j - BW .. j - 1 in slots p - BW .. p - 1 of 2 BW slots (stride S); a
+// full window is moved back to the front.
+
+// columns 0 .. j1 - 1 (j1 <= BW) by scalar loops, their U into work slots 0 .. j1 - 1
+int wide_head(double* band, double* inv_d, double* work, int bw, int stride, int j1, double floor) {
+  int raised = 0;
+  double acc[kWideMax + 1];
+  for (int j = 0; j < j1; ++j) {
+    double* c = band + static_cast<size_t>(j) * stride;
+    for (int e = 0; e <= bw; ++e) acc[e] = c[e];
+    for (int k = 0; k < j; ++k) {
+      const int dk = j - k;
+      const double f = band[static_cast<size_t>(k) * stride + dk];
+      const double* u = work + static_cast<size_t>(k) * stride + dk;
+      for (int e = 0; e <= bw - dk; ++e) acc[e] -= u[e] * f;
+    }
+    const double d = raised_pivot(acc[0], floor, raised), inv = 1.0 / d;
+    double* w = work + static_cast<size_t>(j) * stride;
+    for (int e = 0; e <= bw; ++e) w[e] = acc[e];
+    for (int e = bw + 1; e < stride; ++e) w[e] = 0.0;  // the padding the kernel reads
+    c[0] = d;
+    for (int e = 1; e <= bw; ++e) c[e] = acc[e] * inv;
+    inv_d[j] = inv;
+  }
+  return raised;
+}
+
+// four doubles in one vector (one AVX register, or two SSE2 ones in the baseline build)
+typedef double Quad __attribute__((vector_size(32)));
+typedef long long Lanes __attribute__((vector_size(32)));  // a shuffle's lane indices
+// (by reference: a function returning a 32-byte vector would change the baseline build's ABI)
+inline __attribute__((always_inline)) void load4(Quad& v, const double* p) { std::memcpy(&v, p, sizeof v); }
+
+// columns BW .. n - 1 (after wide_head), unrolled for bandwidth BW: 4 rows per vector operation;
+// a column's last group reads zeros below it (the stride's padding), which add nothing
+template <int BW>
+inline __attribute__((always_inline)) int wide_body(double* band, double* inv_d, double* work, int n, double floor) {
+  constexpr int S = stride_for(BW), Q = (BW + 4) / 4;  // groups of 4 rows per column
+  int raised = 0, p = BW;
+  Quad prev[Q];  // U of column j - 1 (rows past BW zero)
+#pragma GCC unroll 16
+  for (int q = 0; q < Q; ++q) load4(prev[q], work + (p - 1) * S + 4 * q);
+  for (int j = BW; j < n; ++j) {
+    double* c = band + static_cast<size_t>(j) * S;
+    Quad acc[Q];
+#pragma GCC unroll 16
+    for (int q = 0; q < Q; ++q) load4(acc[q], c + 4 * q);
+#pragma GCC unroll 64
+    for (int dk = BW; dk >= 2; --dk) {
+      const double l = c[-dk * S + dk];  // L(j, j - dk)
+      const Quad f = {l, l, l, l};
+      const double* u = work + (p - dk) * S + dk;
+#pragma GCC unroll 16
+      for (int q = 0; 4 * q <= BW - dk; ++q) {
+        Quad x;
+        load4(x, u + 4 * q);
+        acc[q] -= x * f;
+      }
+    }
+    // the previous column's U, rows 1 .. BW, from registers: read back from memory at once, it
+    // would wait for its stores (a load spanning two of them is not forwarded)
+    {
+      const double l = c[-S + 1];
+      const Quad f = {l, l, l, l};
+#pragma GCC unroll 16
+      for (int q = 0; 4 * q <= BW - 1; ++q) {
+        const Quad next = q + 1 < Q ? prev[q + 1] : Quad{0.0, 0.0, 0.0, 0.0};
+        acc[q] -= __builtin_shuffle(prev[q], next, Lanes{1, 2, 3, 4}) * f;
+      }
+    }
+    const double d = raised_pivot(acc[0][0], floor, raised), inv = 1.0 / d;
+    // U into the work slot and L into the band, whole groups: rows past BW hold zero times the
+    // padding (zero), so the padding stays zero
+    double* w = work + p * S;
+    const Quad vinv = {inv, inv, inv, inv};
+#pragma GCC unroll 16
+    for (int q = 0; q < Q; ++q) {
+      const Quad l = acc[q] * vinv;
+      std::memcpy(w + 4 * q, &acc[q], sizeof l);
+      std::memcpy(c + 4 * q, &l, sizeof l);
+    }
+    c[0] = d;  // after the vector store (a lane set in a register would pass through memory)
+    inv_d[j] = inv;
+#pragma GCC unroll 16
+    for (int q = 0; q < Q; ++q) prev[q] = acc[q];
+    if (++p == 2 * BW) {
+      std::memcpy(work, work + BW * S, sizeof(double) * BW * S);
+      p = BW;
+    }
+  }
+  return raised;
+}
+
+template <int BW>
+int wide_portable(double* band, double* inv_d, double* work, int n, double floor) {
+  return wide_body<BW>(band, inv_d, work, n, floor);
+}
+#ifdef VASCULAB_BANDED_AVX2
+template <int BW>
+__attribute__((target("avx2"))) int wide_avx2(double* band, double* inv_d, double* work, int n, double floor) {
+  return wide_body<BW>(band, inv_d, work, n, floor);
+}
+#endif
+
+using WideFn = int (*)(double*, double*, double*, int, double);
+// the kernels of bandwidths kWideMin..kWideMax, portable ([0]) and AVX2 ([1], null without it)
+struct WideTable {
+  WideFn fn[2][kWideMax - kWideMin + 1];
+};
+template <int... I>
+constexpr WideTable make_wide_table(std::integer_sequence<int, I...>) {
+#ifdef VASCULAB_BANDED_AVX2
+  return WideTable{{{&wide_portable<kWideMin + I>...}, {&wide_avx2<kWideMin + I>...}}};
+#else
+  return WideTable{{{&wide_portable<kWideMin + I>...}, {((void)I, nullptr)...}}};
+#endif
+}
+constexpr WideTable kWide = make_wide_table(std::make_integer_sequence<int, kWideMax - kWideMin + 1>{});
+
 // L y = b in place, rows i0 .. i1 - 1 (row i of L runs along a diagonal of the column storage)
 void forward_rows(const double* band, int bw, int stride, int i0, int i1, double* b) {
   for (int i = i0; i < i1; ++i) {
@@ -193,6 +327,95 @@ void solve_fixed(const double* band, const double* inv_d, int n, double* b) {
   }
 }
 
+// the sweeps for wide bands (kWideMin..kWideMax), 4 rows per vector operation. L y = b by columns
+// in groups of 4: the group's own rows by scalars, then its 4 columns times y taken from the rows
+// below in aligned groups of 4 (each row still loses the columns in increasing order: the
+// generic sweep's operations); the last rows column by column. D z = y and L^T x = z by rows,
+// the 4 newest x in registers and the rest as a vector dot product (a load of the newest would
+// wait for their stores), the last rows by backward_rows.
+template <int BW>
+inline __attribute__((always_inline)) void wide_solve_body(const double* band, const double* inv_d, int n, double* b) {
+  constexpr int S = stride_for(BW), G = (BW + 3) / 4;  // groups of 4 rows below a group of columns
+  int k = 0;
+  for (; k + 4 + 4 * G <= n; k += 4) {
+    const double *c0 = band + static_cast<size_t>(k) * S, *c1 = c0 + S, *c2 = c1 + S, *c3 = c2 + S;
+    const double y0 = b[k];
+    const double y1 = b[k + 1] - c0[1] * y0;
+    const double y2 = (b[k + 2] - c0[2] * y0) - c1[1] * y1;
+    const double y3 = ((b[k + 3] - c0[3] * y0) - c1[2] * y1) - c2[1] * y2;
+    b[k + 1] = y1;
+    b[k + 2] = y2;
+    b[k + 3] = y3;
+    const Quad f0 = {y0, y0, y0, y0}, f1 = {y1, y1, y1, y1}, f2 = {y2, y2, y2, y2}, f3 = {y3, y3, y3, y3};
+#pragma GCC unroll 16
+    for (int r = 0; r < G; ++r) {
+      // rows k + 4 + 4 r ..: entries 4 + 4 r - c of column k + c (none where that passes BW)
+      double* t = b + k + 4 + 4 * r;
+      Quad x, l;
+      load4(x, t);
+      if (4 + 4 * r <= BW) load4(l, c0 + 4 + 4 * r), x -= l * f0;
+      if (3 + 4 * r <= BW) load4(l, c1 + 3 + 4 * r), x -= l * f1;
+      if (2 + 4 * r <= BW) load4(l, c2 + 2 + 4 * r), x -= l * f2;
+      if (1 + 4 * r <= BW) load4(l, c3 + 1 + 4 * r), x -= l * f3;
+      std::memcpy(t, &x, sizeof x);
+    }
+  }
+  for (; k < n; ++k) {
+    const double* c = band + static_cast<size_t>(k) * S;
+    const double y = b[k];
+    for (int e = 1; e <= std::min(BW, n - 1 - k); ++e) b[k + e] -= c[e] * y;
+  }
+  // rows i with i + BW + 3 < n by the kernel, the others first by backward_rows
+  const int top = std::max(n - 1 - (BW + 3), -1);
+  backward_rows(band, inv_d, n, BW, S, n - 1, top, b);
+  if (top < 0) return;
+  constexpr int V = (BW - 4 + 3) / 4;  // groups of entries 5, 6, ... of a column
+  double x1 = b[top + 1], x2 = b[top + 2], x3 = b[top + 3], x4 = b[top + 4];  // x_{i+1} .. x_{i+4}
+  for (int i = top; i >= 0; --i) {
+    const double* c = band + static_cast<size_t>(i) * S;
+    Quad acc = {0.0, 0.0, 0.0, 0.0};
+#pragma GCC unroll 16
+    for (int v = 0; v < V; ++v) {
+      Quad l, x;
+      load4(l, c + 5 + 4 * v);
+      load4(x, b + i + 5 + 4 * v);
+      acc += l * x;
+    }
+    const double s = b[i] * inv_d[i] - ((acc[0] + acc[1]) + (acc[2] + acc[3])) - c[4] * x4 - c[3] * x3 - c[2] * x2 - c[1] * x1;
+    b[i] = s;
+    x4 = x3;
+    x3 = x2;
+    x2 = x1;
+    x1 = s;
+  }
+}
+
+template <int BW>
+void wide_solve_portable(const double* band, const double* inv_d, int n, double* b) {
+  wide_solve_body<BW>(band, inv_d, n, b);
+}
+#ifdef VASCULAB_BANDED_AVX2
+template <int BW>
+__attribute__((target("avx2"))) void wide_solve_avx2(const double* band, const double* inv_d, int n, double* b) {
+  wide_solve_body<BW>(band, inv_d, n, b);
+}
+#endif
+
+using SolveFn = void (*)(const double*, const double*, int, double*);
+// the sweeps of bandwidths kWideMin..kWideMax, portable ([0]) and AVX2 ([1], null without it)
+struct WideSolveTable {
+  SolveFn fn[2][kWideMax - kWideMin + 1];
+};
+template <int... I>
+constexpr WideSolveTable make_solve_table(std::integer_sequence<int, I...>) {
+#ifdef VASCULAB_BANDED_AVX2
+  return WideSolveTable{{{&wide_solve_portable<kWideMin + I>...}, {&wide_solve_avx2<kWideMin + I>...}}};
+#else
+  return WideSolveTable{{{&wide_solve_portable<kWideMin + I>...}, {((void)I, nullptr)...}}};
+#endif
+}
+constexpr WideSolveTable kWideSolve = make_solve_table(std::make_integer_sequence<int, kWideMax - kWideMin + 1>{});
+
 }  // namespace
 
 BandedLdlt::BandedLdlt(int n, int bandwidth) : n_(n), bw_(bandwidth), cap_(n), bw_cap_(bandwidth), stride_(0) {
@@ -204,6 +427,7 @@ BandedLdlt::BandedLdlt(int n, int bandwidth) : n_(n), bw_(bandwidth), cap_(n), b
   stride_ = stride_for(bw_cap_);
   band_.assign(static_cast<size_t>(n_) * stride_, 0.0);
   inv_d_.assign(static_cast<size_t>(n_), 0.0);
+  work_.assign(static_cast<size_t>(wide_work_for(bw_cap_)), 0.0);
 }
 
 void BandedLdlt::set_zero() {
@@ -232,6 +456,16 @@ void BandedLdlt::outside_band() {
   demand_failed("j >= 0 && i < n_ && i - j <= bw_", __FILE__, __LINE__, "banded matrix entry outside the band");
 }
 
+void BandedLdlt::add_lower_block(int base, int rows, int c0, int c1, const double* m, int ld) {
+  if (c0 >= c1) return;
+  if (!(base >= 0 && c0 >= 0 && c1 <= rows && rows <= ld && base + rows <= n_ && rows - 1 - c0 <= bw_)) outside_band();
+  for (int c = c0; c < c1; ++c) {
+    double* col = &at(base + c, 0);  // rows base + c .. of column base + c, contiguous
+    const double* src = m + static_cast<size_t>(c) * ld;
+    for (int r = c; r < rows; ++r) col[r - c] += src[r];
+  }
+}
+
 double BandedLdlt::get(int i, int j) const {
   if (i < j) std::swap(i, j);
   if (j < 0 || i >= n_ || i - j > bw_) return 0.0;
@@ -255,6 +489,18 @@ int BandedLdlt::factorize_impl(double min_pivot_ratio, int path) {
     raised = factor_kernel<11>(path, band_.data(), inv_d_.data(), n_, floor, &k);
   else if (path > 0 && bw_ == 7 && stride_ == stride_for(7))
     raised = factor_kernel<7>(path, band_.data(), inv_d_.data(), n_, floor, &k);
+  else if (path > 0 && bw_ >= kWideMin && bw_ <= kWideMax && stride_ == stride_for(bw_)) {
+    // left-looking: every column, the first bw by scalar loops; the scratch zeroed, as rows past
+    // a column's end are read as zeros (a previous use may have left another stride's values)
+    std::fill(work_.begin(), work_.begin() + static_cast<ptrdiff_t>(2 * bw_ * stride_), 0.0);
+    raised = wide_head(band_.data(), inv_d_.data(), work_.data(), bw_, stride_, bw_, floor);
+    WideFn fn = kWide.fn[0][bw_ - kWideMin];
+#ifdef VASCULAB_BANDED_AVX2
+    if (path >= 2 && cpu_has_avx2()) fn = kWide.fn[1][bw_ - kWideMin];
+#endif
+    raised += fn(band_.data(), inv_d_.data(), work_.data(), n_, floor);
+    k = n_;
+  }
   raised += factor_columns(band_.data(), inv_d_.data(), n_, bw_, stride_, k, floor);
   factored_ = true;
   return raised;
@@ -265,6 +511,13 @@ void BandedLdlt::solve_impl(double* b, bool kernels) const {
   if (kernels && bw_ == 10 && stride_ == stride_for(10)) return solve_fixed<10>(band_.data(), inv_d_.data(), n_, b);
   if (kernels && bw_ == 11 && stride_ == stride_for(11)) return solve_fixed<11>(band_.data(), inv_d_.data(), n_, b);
   if (kernels && bw_ == 7 && stride_ == stride_for(7)) return solve_fixed<7>(band_.data(), inv_d_.data(), n_, b);
+  if (kernels && bw_ >= kWideMin && bw_ <= kWideMax && stride_ == stride_for(bw_)) {
+    SolveFn fn = kWideSolve.fn[0][bw_ - kWideMin];
+#ifdef VASCULAB_BANDED_AVX2
+    if (cpu_has_avx2()) fn = kWideSolve.fn[1][bw_ - kWideMin];
+#endif
+    return fn(band_.data(), inv_d_.data(), n_, b);
+  }
   forward_rows(band_.data(), bw_, stride_, 0, n_, b);
   backward_rows(band_.data(), inv_d_.data(), n_, bw_, stride_, n_ - 1, -1, b);
 }

@@ -1,7 +1,8 @@
 // Discrete elastic rod energy (rod_energy.h). Stretching is differentiated by hand. Each
 // bend/twist term, a function of its two edge vectors and two angles, is one templated function:
-// evaluated in double for the energy, with Eigen's forward-mode AutoDiffScalar for the reference
-// gradient (rod_energy_gradient itself uses the hand-written one of rod_hessian.cpp), and with a
+// evaluated in double for the rest state, with Eigen's forward-mode AutoDiffScalar for the
+// reference gradient (rod_energy and rod_energy_gradient themselves use the hand-written pass of
+// rod_hessian.cpp, one transport and one sincos per edge), and with a
 // second-order forward type (value, gradient, Hessian) for the Hessian. The
 // derivatives are exact to rounding and include the reference frames' and reference twist's
 // dependence on positions through parallel transport.
@@ -307,7 +308,18 @@ int check_all(const RodRest& r, const ConstQ& q, const RodFrames& f) {
   for (double l : r.edge_length_mm)
     if (!(l > 0.0)) throw InputError("rod", "rest edge length " + std::to_string(l) + ": accepted > 0 mm");
   check_frames(f, n);
-  for (size_t j = 0; j + 1 < n; ++j) check_edge(q.segment<3>(4 * j + 4) - q.segment<3>(4 * j), f.tangent[j], j);
+  // check_edge's conditions without its square root (every energy evaluation runs them): |e|^2 > 0
+  // and e . t0 > -(1 - 1e-9) |e|; an edge that fails them goes to check_edge for its message
+  constexpr double kOpposite = (1.0 - 1e-9) * (1.0 - 1e-9);
+  const double* x = q.data();
+  for (size_t j = 0; j + 1 < n; ++j, x += 4) {
+    const double e0 = x[4] - x[0], e1 = x[5] - x[1], e2 = x[6] - x[2];
+    const double ll = e0 * e0 + e1 * e1 + e2 * e2;
+    const Vector3d& t0 = f.tangent[j];
+    const double along = e0 * t0.x() + e1 * t0.y() + e2 * t0.z();
+    if (!(ll > 0.0 && (along >= 0.0 || along * along < kOpposite * ll)))
+      check_edge(q.segment<3>(4 * j + 4) - q.segment<3>(4 * j), f.tangent[j], j);
+  }
   return static_cast<int>(n);
 }
 
@@ -342,10 +354,17 @@ void update_frames_unchecked(const Pos& x, size_t n, RodFrames& f) {
     Vector3d d1 = transport_d(old_d1, old_t, t);
     d1 = (d1 - d1.dot(t) * t).normalized();  // remove rounding drift: unit and perpendicular
     if (j > 0) {
-      double c0, s0, c1, s1;
-      angle_of(transport_d(prev_d1, prev_t, old_t), old_d1, old_t, c0, s0);
-      angle_of(transport_d(f.d1[j - 1], f.tangent[j - 1], t), d1, t, c1, s1);
-      f.twist[j - 1] += std::atan2(s1 * c0 - c1 * s0, c1 * c0 + s1 * s0);
+      // the twist's change: the angle from (c0, s0) (the old frames) to (c1, s1) (the new), each
+      // up to a positive factor (directors transported without the division, not normalised)
+      const Vector3d u0 = rod_detail::transport_d_scaled(prev_d1, prev_t, old_t);
+      const Vector3d u1 = rod_detail::transport_d_scaled(f.d1[j - 1], f.tangent[j - 1], t);
+      double c0 = u0.dot(old_d1), s0 = u0.cross(old_d1).dot(old_t);
+      double c1 = u1.dot(d1), s1 = u1.cross(d1).dot(t);
+      if (!(c0 * c0 + s0 * s0 > 0.0))  // throws
+        rod_detail::unit_angle(transport_d(prev_d1, prev_t, old_t), old_d1, old_t, c0, s0);
+      if (!(c1 * c1 + s1 * s1 > 0.0))  // throws
+        rod_detail::unit_angle(transport_d(f.d1[j - 1], f.tangent[j - 1], t), d1, t, c1, s1);
+      f.twist[j - 1] += rod_detail::small_atan2(s1 * c0 - c1 * s0, c1 * c0 + s1 * s0);
     }
     prev_t = old_t;
     prev_d1 = old_d1;
@@ -421,12 +440,9 @@ RodRest rod_rest_from_state(const std::vector<Vector3d>& x, const std::vector<do
 
 double rod_energy(const RodRest& rest, const ConstQ& q, const RodFrames& frames) {
   const int n = check_all(rest, q, frames);
-  double e = 0.0;
-  for (int j = 0; j + 1 < n; ++j) e += stretch(rest, q, j, nullptr, nullptr);
-  for (int i = 1; i + 1 < n; ++i)
-    e += stencil_energy(local_values(q.data() + 4 * (i - 1)).data(), make_stencil(rest, frames, i), rest.kappa_bar[i - 1], rest.twist_bar[i - 1],
-                        rest.ei_Nmm2[i - 1], rest.gj_Nmm2[i - 1]);
-  return e;
+  // the hand-written pass (rod_hessian.cpp), equal to rod_energy_gradient's energy; the templated
+  // stencil_energy above stays the automatic differentiation's reference
+  return rod_detail::energy_by_hand(rest, q, frames, n);
 }
 
 double rod_energy_gradient(const RodRest& rest, const ConstQ& q, const RodFrames& frames,

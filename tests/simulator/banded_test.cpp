@@ -1,7 +1,8 @@
 // BandedLdlt (banded.cpp) against Eigen's dense LDL^T on random band matrices of many bandwidths,
 // resize to smaller sizes and back, the pivot floor on indefinite matrices built with known
 // negative pivots (the count and the raised matrix are known exactly), the compile-time kernels
-// against the generic loop, and its refusals and broken invariants.
+// (bandwidths 7, 10, 11 and 12..32) against the generic loop, a band narrowed by resize, and its
+// refusals and broken invariants.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -18,7 +19,7 @@
 namespace vasculab {
 
 // reaches the generic loops and the portable kernel, which factorize() and solve() bypass for
-// bandwidths 7, 10 and 11
+// bandwidths 7, 10, 11 and 12..32
 struct BandedLdltTester {
   // path 0: generic loop, 1: portable kernel, 2: AVX2 kernel where the CPU has it
   static int factorize(BandedLdlt& a, double ratio, int path) { return a.factorize_impl(ratio, path); }
@@ -60,6 +61,17 @@ Eigen::MatrixXd random_indefinite(std::mt19937& rng, int n, int bw, int first, i
   return l * d.asDiagonal() * l.transpose();
 }
 
+// as random_spd with R's off-diagonal entries scaled by 1 / sqrt(bw): wide bands of long
+// matrices stay well conditioned (random_spd's condition number grows with both)
+Eigen::MatrixXd random_spd_wide(std::mt19937& rng, int n, int bw) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const double s = 1.0 / std::sqrt(std::max(bw, 1));
+  Eigen::MatrixXd r = Eigen::MatrixXd::Zero(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = std::max(0, i - bw); j <= i; ++j) r(i, j) = i == j ? 1.5 + 0.5 * u(rng) : s * u(rng);
+  return r * r.transpose();
+}
+
 Eigen::VectorXd random_vector(std::mt19937& rng, int n) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Eigen::VectorXd v(n);
@@ -78,6 +90,28 @@ TEST(BandedLdlt, SolvesLikeADenseFactorisation) {
       fill(a, dense);
       for (int i = 0; i < n; ++i)
         for (int j = 0; j < n; ++j) ASSERT_EQ(a.get(i, j), std::abs(i - j) <= bw ? dense(i, j) : 0.0);
+      const Eigen::VectorXd b = random_vector(rng, n);
+      Eigen::VectorXd x = b;
+      EXPECT_EQ(a.factorize(), 0);
+      a.solve(x.data());
+      const Eigen::VectorXd ref = dense.ldlt().solve(b);
+      EXPECT_LT((x - ref).norm(), 1e-10 * ref.norm()) << "n " << n << " bandwidth " << bw;
+      EXPECT_LT((dense * x - b).norm(), 1e-11 * b.norm()) << "n " << n << " bandwidth " << bw;
+    }
+  }
+}
+
+TEST(BandedLdlt, SolvesWideBandsLikeADenseFactorisation) {
+  // the coaxial pair's bandwidths (left-looking kernels for 12..32, the generic loop beyond)
+  std::mt19937 rng(19);
+  for (int bw : {12, 15, 22, 26, 32, 40}) {
+    for (int n : {bw + 1, bw + 2, 2 * bw + 3, 61, 100, 257}) {
+      BandedLdlt a(n, bw);
+      ASSERT_EQ(a.bandwidth(), bw);
+      const Eigen::MatrixXd dense = random_spd_wide(rng, n, bw);
+      fill(a, dense);
+      for (int i = 0; i < n; ++i)  // the lower triangle (the product is symmetric to rounding)
+        for (int j = 0; j <= i; ++j) ASSERT_EQ(a.get(i, j), i - j <= bw ? dense(i, j) : 0.0);
       const Eigen::VectorXd b = random_vector(rng, n);
       Eigen::VectorXd x = b;
       EXPECT_EQ(a.factorize(), 0);
@@ -110,6 +144,30 @@ TEST(BandedLdlt, ResizesToSmallerSizesAndBack) {
     EXPECT_EQ(a.factorize(), 0);
     a.solve(x.data());
     EXPECT_LT((dense * x - b).norm(), 1e-11 * b.norm()) << "n " << n;
+  }
+}
+
+TEST(BandedLdlt, ResizesToANarrowerBandAfterAWiderOne) {
+  // the coaxial pair's system: one storage, a band that changes from one use to the next
+  std::mt19937 rng(17);
+  BandedLdlt a(160, 48);
+  for (int bw : {48, 26, 22, 30, 15, 12, 11, 10, 7, 26, 3, 22}) {
+    for (int n : {160, 97, bw + 1}) {
+      a.resize(n, bw);
+      ASSERT_EQ(a.size(), n);
+      ASSERT_EQ(a.bandwidth(), bw);
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) ASSERT_EQ(a.get(i, j), 0.0) << "n " << n << " bandwidth " << bw;
+      const Eigen::MatrixXd dense = random_spd_wide(rng, n, bw);
+      fill(a, dense);
+      const Eigen::VectorXd b = random_vector(rng, n);
+      Eigen::VectorXd x = b;
+      EXPECT_EQ(a.factorize(), 0);
+      a.solve(x.data());
+      const Eigen::VectorXd ref = dense.ldlt().solve(b);
+      EXPECT_LT((x - ref).norm(), 1e-10 * ref.norm()) << "n " << n << " bandwidth " << bw;
+      EXPECT_LT((dense * x - b).norm(), 1e-11 * b.norm()) << "n " << n << " bandwidth " << bw;
+    }
   }
 }
 
@@ -147,7 +205,7 @@ TEST(BandedLdlt, IndefinitePivotsAreRaisedToADescentDirection) {
 TEST(BandedLdlt, RaisesTheNegativePivotsOfAnIndefiniteMatrix) {
   std::mt19937 rng(3);
   const double ratio = 1e-3;
-  for (int bw : {1, 6, 7, 10, 11}) {
+  for (int bw : {1, 6, 7, 10, 11, 15, 22, 26}) {
     const int n = 61;
     std::vector<int> negative;
     const Eigen::MatrixXd dense = random_indefinite(rng, n, bw, 2, 9, &negative);
@@ -170,8 +228,9 @@ TEST(BandedLdlt, RaisesTheNegativePivotsOfAnIndefiniteMatrix) {
 
 TEST(BandedLdlt, KernelsMatchTheGenericLoop) {
   std::mt19937 rng(13);
-  for (int bw : {7, 10, 11}) {
-    for (int n : {bw + 1, bw + 2, bw + 3, 2 * bw, 2 * bw + 1, 64, 65}) {
+  // 7, 10, 11: the two-pivot kernels; 12..32 (15, 22, 26 here): the left-looking ones
+  for (int bw : {7, 10, 11, 12, 15, 22, 26, 32}) {
+    for (int n : {bw + 1, bw + 2, bw + 3, 2 * bw, 2 * bw + 1, 3 * bw + 5, 64, 65, 150}) {
       for (bool indefinite : {false, true}) {
         const std::string where = "bandwidth " + std::to_string(bw) + " n " + std::to_string(n);
         std::vector<int> negative;

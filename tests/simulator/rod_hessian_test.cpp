@@ -2,7 +2,7 @@
 // differentiation of rod_add_hessian and the gradient against rod_energy_gradient on random bent,
 // twisted rods with rest curvature and lagging frames; the Gauss-Newton mode positive
 // semi-definite, equal to J^T W J from finite-difference Jacobians of (kappa_1, kappa_2, twist)
-// and to the exact mode at rest; no allocation; refusals.
+// and to the exact mode at rest; no allocation; the fast atan2 of the reference twist; refusals.
 #include "vasculab/simulator/rod_hessian.h"
 
 #include <gtest/gtest.h>
@@ -320,6 +320,23 @@ void expect_refusal(F f, const std::string& part) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
   }
+}
+
+TEST(RodHessian, SmallAtan2IsAtan2ToRounding) {
+  // the reference twist's increment: the polynomial below 0.245 rad, std::atan2 beyond (large
+  // angles, turned frames, x <= 0), both ways and at every scale of (x, y)
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> angle(-3.14159, 3.14159), small(-0.3, 0.3), scale(-30.0, 30.0);
+  for (int k = 0; k < 200000; ++k) {
+    const double a = k % 2 ? small(rng) * std::pow(10.0, -std::abs(scale(rng)) / 3.0) : angle(rng);
+    const double r = std::pow(2.0, scale(rng)), x = r * std::cos(a), y = r * std::sin(a);
+    const double ref = std::atan2(y, x), got = rod_detail::small_atan2(y, x);
+    ASSERT_LE(std::abs(got - ref), 3e-16 * std::abs(ref)) << "y " << y << " x " << x;
+  }
+  EXPECT_EQ(rod_detail::small_atan2(0.0, 1.0), 0.0);
+  EXPECT_EQ(rod_detail::small_atan2(1.0, 0.0), std::atan2(1.0, 0.0));
+  EXPECT_EQ(rod_detail::small_atan2(0.0, -1.0), std::atan2(0.0, -1.0));
+  EXPECT_TRUE(std::isnan(rod_detail::small_atan2(std::nan(""), 1.0)));
 }
 
 TEST(RodHessian, RefusesMismatchedInput) {

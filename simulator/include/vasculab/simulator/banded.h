@@ -4,7 +4,8 @@
 // banded). Storage and work are allocated once, by the constructor; factorize and solve allocate
 // nothing, so they may run inside the real-time step. Stored by columns; bandwidths 7, 10 (a rod's
 // Hessian) and 11 are factorised by kernels unrolled at compile time (in AVX2 where the CPU has it,
-// chosen at run time), any other by a generic loop.
+// chosen at run time), 12 to 32 (the coaxial pair's system) by left-looking kernels unrolled for
+// each of them (4 rows per vector operation, AVX2 likewise), any other by a generic loop.
 #include <cstddef>
 #include <utility>
 #include <vector>
@@ -39,6 +40,11 @@ class BandedLdlt {
     if (!(j >= 0 && i < n_ && i - j <= bw_)) outside_band();
     at(i, i - j) += v;
   }
+  /// Adds a dense block's lower triangle at once: entry (base + r, base + c) += m[c * ld + r] for
+  /// columns c0 <= c < c1 and rows c <= r < rows (m column-major, ld >= rows). The block must lie
+  /// in the matrix and its lower triangle in the band (rows - 1 - c0 <= bandwidth; checked once:
+  /// a broken invariant aborts). Equal to add per entry, faster; allocates nothing.
+  void add_lower_block(int base, int rows, int c0, int c1, const double* m, int ld);
   /// Entry (i, j) of the matrix as assembled (before factorize), 0 outside the band.
   double get(int i, int j) const;
 
@@ -53,12 +59,14 @@ class BandedLdlt {
 
  private:
   friend struct BandedLdltTester;  // the tests run the generic loops against the fixed-bandwidth kernels
-  // `path` for bandwidths 7, 10 and 11: 0 the generic loop, 1 the compile-time kernel, 2 that
-  // kernel in AVX2 where the CPU has it (factorize's choice). The kernels do the loop's operations
-  // in its order (equal to rounding, bit for bit with gcc on x86-64); AVX2 equals portable exactly
+  // `path` for bandwidths 7, 10, 11 and 12..32: 0 the generic loop, 1 the compile-time kernel, 2
+  // that kernel in AVX2 where the CPU has it (factorize's choice). The kernels do the loop's
+  // operations in its order (equal to rounding, bit for bit with gcc on x86-64, up to the sign of
+  // zero); AVX2 equals portable exactly. The wide bands' solve sums its backward sweep in another
+  // order (equal to rounding; its AVX2 and portable sweeps equal exactly)
   int factorize_impl(double min_pivot_ratio, int path);
   [[noreturn]] static void outside_band();  // add's broken invariant: aborts
-  void solve_impl(double* b, bool kernels) const;  // kernels: unrolled sweeps for 7, 10 and 11
+  void solve_impl(double* b, bool kernels) const;  // kernels: unrolled sweeps for 7, 10, 11 and 12..32
   double& at(int i, int d) { return band_[static_cast<size_t>(i - d) * stride_ + d]; }  // (i, i - d)
   double at(int i, int d) const { return band_[static_cast<size_t>(i - d) * stride_ + d]; }
   int n_, bw_, cap_, bw_cap_, stride_;
@@ -66,6 +74,9 @@ class BandedLdlt {
   // (every column starts on a pair of doubles); after factorize: D(j), L(j + 1, j), ..., L(j + bw, j)
   std::vector<double> band_;
   std::vector<double> inv_d_;  // 1 / D
+  // bandwidths 12..32: the unscaled columns L D of the last pivots (two windows of the band),
+  // the left-looking kernels' scratch; empty below 12
+  std::vector<double> work_;
   bool factored_ = false;
 };
 

@@ -79,6 +79,18 @@ Eigen::VectorXd random_vector(std::mt19937& rng, int n) {
   return v;
 }
 
+// factorises `a` (assembled from `dense`) and solves for b: no raised pivot, the solution equal to
+// Eigen's dense LDL^T one and satisfying the system
+void expect_solves_like_dense(BandedLdlt& a, const Eigen::MatrixXd& dense, const Eigen::VectorXd& b, int bw) {
+  const int n = static_cast<int>(b.size());
+  Eigen::VectorXd x = b;
+  EXPECT_EQ(a.factorize(), 0);
+  a.solve(x.data());
+  const Eigen::VectorXd ref = dense.ldlt().solve(b);
+  EXPECT_LT((x - ref).norm(), 1e-10 * ref.norm()) << "n " << n << " bandwidth " << bw;
+  EXPECT_LT((dense * x - b).norm(), 1e-11 * b.norm()) << "n " << n << " bandwidth " << bw;
+}
+
 TEST(BandedLdlt, SolvesLikeADenseFactorisation) {
   std::mt19937 rng(7);
   for (int n : {1, 2, 5, 12, 13, 24, 61}) {
@@ -90,13 +102,7 @@ TEST(BandedLdlt, SolvesLikeADenseFactorisation) {
       fill(a, dense);
       for (int i = 0; i < n; ++i)
         for (int j = 0; j < n; ++j) ASSERT_EQ(a.get(i, j), std::abs(i - j) <= bw ? dense(i, j) : 0.0);
-      const Eigen::VectorXd b = random_vector(rng, n);
-      Eigen::VectorXd x = b;
-      EXPECT_EQ(a.factorize(), 0);
-      a.solve(x.data());
-      const Eigen::VectorXd ref = dense.ldlt().solve(b);
-      EXPECT_LT((x - ref).norm(), 1e-10 * ref.norm()) << "n " << n << " bandwidth " << bw;
-      EXPECT_LT((dense * x - b).norm(), 1e-11 * b.norm()) << "n " << n << " bandwidth " << bw;
+      expect_solves_like_dense(a, dense, random_vector(rng, n), bw);
     }
   }
 }
@@ -112,13 +118,7 @@ TEST(BandedLdlt, SolvesWideBandsLikeADenseFactorisation) {
       fill(a, dense);
       for (int i = 0; i < n; ++i)  // the lower triangle (the product is symmetric to rounding)
         for (int j = 0; j <= i; ++j) ASSERT_EQ(a.get(i, j), i - j <= bw ? dense(i, j) : 0.0);
-      const Eigen::VectorXd b = random_vector(rng, n);
-      Eigen::VectorXd x = b;
-      EXPECT_EQ(a.factorize(), 0);
-      a.solve(x.data());
-      const Eigen::VectorXd ref = dense.ldlt().solve(b);
-      EXPECT_LT((x - ref).norm(), 1e-10 * ref.norm()) << "n " << n << " bandwidth " << bw;
-      EXPECT_LT((dense * x - b).norm(), 1e-11 * b.norm()) << "n " << n << " bandwidth " << bw;
+      expect_solves_like_dense(a, dense, random_vector(rng, n), bw);
     }
   }
 }
@@ -160,13 +160,7 @@ TEST(BandedLdlt, ResizesToANarrowerBandAfterAWiderOne) {
         for (int j = 0; j < n; ++j) ASSERT_EQ(a.get(i, j), 0.0) << "n " << n << " bandwidth " << bw;
       const Eigen::MatrixXd dense = random_spd_wide(rng, n, bw);
       fill(a, dense);
-      const Eigen::VectorXd b = random_vector(rng, n);
-      Eigen::VectorXd x = b;
-      EXPECT_EQ(a.factorize(), 0);
-      a.solve(x.data());
-      const Eigen::VectorXd ref = dense.ldlt().solve(b);
-      EXPECT_LT((x - ref).norm(), 1e-10 * ref.norm()) << "n " << n << " bandwidth " << bw;
-      EXPECT_LT((dense * x - b).norm(), 1e-11 * b.norm()) << "n " << n << " bandwidth " << bw;
+      expect_solves_like_dense(a, dense, random_vector(rng, n), bw);
     }
   }
 }

@@ -12,6 +12,7 @@
 #include <cstring>
 
 #include "malloc_count.h"
+#include "test_support.h"
 #include "test_scenes.h"
 #include "vasculab/common/error.h"
 #include "vasculab/modeller/bundle.h"
@@ -354,14 +355,7 @@ TEST(Catheter, StepAllocatesNothingWhileInsertingRollingAndTouchingTheWall) {
 TEST(Catheter, BadModelsAndStatesAreRefusedByName) {
   const InstrumentSpec spec = uniform_instrument(300, 5, 4);
   Sheath sh;
-  auto message = [](auto&& f) {
-    try {
-      f();
-    } catch (const InputError& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
+  const auto message = [](auto&& f) { return test::input_error_of(f); };
   RodDiscretisation d;
   d.tip_element_mm = 0.0;
   EXPECT_NE(message([&] { make_rod_model(spec, sh, d); }).find("tip_element_mm"), std::string::npos);

@@ -11,6 +11,7 @@
 #include <limits>
 
 #include "malloc_count.h"
+#include "test_support.h"
 #include "vasculab/common/error.h"
 #include "vasculab/modeller/bundle.h"
 #include "vasculab/simulator/catheter.h"
@@ -81,14 +82,7 @@ Inputs depths(double cath, double wire) {
 
 TEST(Coaxial, RunInsideRefusesWhatCannotNest) {
   InstrumentModel m = pair_model(100, 900, 60, 30);
-  auto message = [](auto&& f) {
-    try {
-      f();
-    } catch (const InputError& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
+  const auto message = [](auto&& f) { return test::input_error_of(f); };
   // the wire took the catheter's sheath
   EXPECT_EQ((m.rods[1].sheath.point_mm - m.rods[0].sheath.point_mm).norm(), 0.0);
   EXPECT_EQ(m.rods[1].inside, 0);

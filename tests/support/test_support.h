@@ -3,7 +3,20 @@
 #include <filesystem>
 #include <string>
 
+#include "vasculab/common/error.h"
+
 namespace vasculab::test {
+
+/// Runs `f` and returns the message of the InputError it throws, or "no error".
+template <class F>
+std::string input_error_of(F&& f) {
+  try {
+    f();
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "no error";
+}
 
 /// The real-data folder ($VASCULAB_DATA, else ../shared/data beside the checkout), or an empty
 /// path when absent. Use VASCULAB_REQUIRE_DATA to skip with a message instead.

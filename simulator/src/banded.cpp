@@ -466,12 +466,6 @@ void BandedLdlt::add_lower_block(int base, int rows, int c0, int c1, const doubl
   }
 }
 
-double BandedLdlt::get(int i, int j) const {
-  if (i < j) std::swap(i, j);
-  if (j < 0 || i >= n_ || i - j > bw_) return 0.0;
-  return at(i, i - j);
-}
-
 int BandedLdlt::factorize(double min_pivot_ratio) { return factorize_impl(min_pivot_ratio, 2); }
 
 void BandedLdlt::solve(double* b) const { solve_impl(b, true); }

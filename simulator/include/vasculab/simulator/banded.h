@@ -46,7 +46,12 @@ class BandedLdlt {
   /// a broken invariant aborts). Equal to add per entry, faster; allocates nothing.
   void add_lower_block(int base, int rows, int c0, int c1, const double* m, int ld);
   /// Entry (i, j) of the matrix as assembled (before factorize), 0 outside the band.
-  double get(int i, int j) const;
+  /// Inline: the coaxial pair's assembly copies rods' matrices entry by entry.
+  double get(int i, int j) const {
+    if (i < j) std::swap(i, j);
+    if (j < 0 || i >= n_ || i - j > bw_) return 0.0;
+    return at(i, i - j);
+  }
 
   /// Factorises in place as L D L^T (unit lower-triangular L within the band, diagonal D). A
   /// pivot below min_pivot_ratio times the largest diagonal entry (an indefinite or singular

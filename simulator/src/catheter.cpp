@@ -1096,8 +1096,7 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
     const bool fused = full && (it == 0 || residual > 10.0 * so.force_tolerance_N);
     double phi = potential(ci, in, in.q, &in.grad, fused ? &in.hessian : nullptr) +
                  potential(co, out, out.q, &out.grad, fused ? &out.hessian : nullptr);
-    if (fused) out.pair_hessian.resize(total, bw);
-    phi += pair_coupling(cc, in, in.q, out, out.q, true, fused, fused);
+    phi += pair_coupling(cc, in, in.q, out, out.q, true, fused, false);
     residual = std::max(in.grad.head(fi).cwiseAbs().maxCoeff(), out.grad.head(fo).cwiseAbs().maxCoeff());
     if (!std::isfinite(phi) || !std::isfinite(residual)) return false;
     if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
@@ -1105,26 +1104,17 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
       if (!fused) {
         potential(ci, in, in.q, &in.grad, &in.hessian);
         potential(co, out, out.q, &out.grad, &out.hessian);
-        out.pair_hessian.resize(total, bw);
-        pair_coupling(cc, in, in.q, out, out.q, true, true, true);
+        pair_coupling(cc, in, in.q, out, out.q, true, true, false);
       }
-      copy_into_pair(in, out, 0.0);
-      // an indefinite Hessian gets a growing diagonal shift until it factorises (Levenberg-Marquardt)
+      // the pair matrix: the links' cross blocks, both rods' own Hessians, and a diagonal shift
+      // growing until it factorises (Levenberg-Marquardt)
       max_diag = 0.0;
       for (const RodState* rs : {&in, &out})
         for (int t = 0; t < free_count(*rs); ++t) max_diag = std::max(max_diag, rs->hessian.get(t, t));
-      bool first = true;
       out.lm_shift = next_lm_shift(out.lm_shift, [&](double ratio) {
-        if (!first || ratio > 0.0) {
-          if (!first) {
-            out.pair_hessian.set_zero();
-            pair_coupling(cc, in, in.q, out, out.q, false, false, true);
-            copy_into_pair(in, out, ratio * max_diag);
-          } else {
-            for (int i = 0; i < total; ++i) out.pair_hessian.add(i, i, ratio * max_diag);
-          }
-        }
-        first = false;
+        out.pair_hessian.resize(total, bw);
+        pair_coupling(cc, in, in.q, out, out.q, false, false, true);
+        copy_into_pair(in, out, ratio * max_diag);
         return out.pair_hessian.factorize(1e-10) == 0;
       });
     }

@@ -173,6 +173,12 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// a soak's simulated seconds: VASCULAB_SOAK_SECONDS when set (make soak: 600), else `fallback`
+double soak_seconds(double fallback) {
+  const char* e = std::getenv("VASCULAB_SOAK_SECONDS");
+  return e ? std::atof(e) : fallback;
+}
+
 // the p-th percentile (0..100) of the values (sorted in place)
 double percentile(std::vector<double>& v, double p) {
   if (v.empty()) return 0.0;
@@ -399,8 +405,7 @@ TEST(Navigation, ACatheterAdvancedOverTheWireFollowsItIntoTheLeftRenal) {
 
 TEST(Navigation, RandomInputSoakStaysInsideTheLumen) {
   const Scene& sc = scene();
-  double seconds = 60.0;
-  if (const char* e = std::getenv("VASCULAB_SOAK_SECONDS")) seconds = std::atof(e);
+  const double seconds = soak_seconds(60.0);
   ASSERT_GT(seconds, 0.0) << "VASCULAB_SOAK_SECONDS must be a positive number of seconds";
   const InstrumentModel m = glidewire_model(sc);
   const double min_depth = 20.0;
@@ -463,8 +468,7 @@ TEST(Navigation, RandomInputSoakStaysInsideTheLumen) {
 // (VASCULAB_SOAK_SECONDS, as the wire's soak) no node of either leaves the lumen by more than 0.2 mm
 TEST(Navigation, CoaxialRandomInputSoakStaysInsideTheLumen) {
   const Scene& sc = scene();
-  double seconds = 20.0;
-  if (const char* e = std::getenv("VASCULAB_SOAK_SECONDS")) seconds = std::atof(e);
+  const double seconds = soak_seconds(20.0);
   ASSERT_GT(seconds, 0.0) << "VASCULAB_SOAK_SECONDS must be a positive number of seconds";
   const InstrumentModel m = cobra_over_glidewire_model(sc);
   const double min_depth = 20.0, max_depth = sc.sheath_to_aortic_inlet_mm - 20.0;

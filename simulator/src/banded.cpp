@@ -466,6 +466,43 @@ void BandedLdlt::add_lower_block(int base, int rows, int c0, int c1, const doubl
   }
 }
 
+void BandedLdlt::add_mapped(const BandedLdlt& src, int count, const int* index, double scale) {
+  VASCULAB_DEMAND(count >= 0 && count <= src.n_, "banded add_mapped: count beyond the source's size");
+  for (int u = 0; u < count; ++u) {
+    const int gu = index[u];
+    const int last = std::min(u + src.bw_, count - 1);
+    const double* col = src.band_.data() + static_cast<size_t>(u) * src.stride_;  // rows u .. u + bw of column u
+    // runs of consecutive target rows: contiguous in the target's column gu
+    for (int r = u; r <= last;) {
+      int e = r;
+      while (e < last && index[e + 1] == index[e] + 1) ++e;
+      const int d0 = index[r] - gu, d1 = index[e] - gu;
+      if (!(gu >= 0 && index[e] < n_ && d0 >= 0 && d1 <= bw_ && (r == u) == (d0 == 0))) outside_band();
+      double* t = &band_[static_cast<size_t>(gu) * stride_ + d0];
+      const double* s = col + (r - u);
+      for (int k = 0; k <= e - r; ++k) t[k] += scale * s[k];
+      r = e + 1;
+    }
+  }
+}
+
+void BandedLdlt::scale(double s) {
+  for (int j = 0; j < n_; ++j) {
+    double* c = &band_[static_cast<size_t>(j) * stride_];
+    for (int d = 0; d <= bw_; ++d) c[d] *= s;
+  }
+}
+
+void BandedLdlt::copy_from(const BandedLdlt& other) {
+  VASCULAB_DEMAND(other.n_ <= cap_ && other.bw_ <= bw_cap_, "banded copy_from beyond this capacity");
+  n_ = other.n_;
+  bw_ = other.bw_;
+  stride_ = other.stride_;
+  VASCULAB_DEMAND(static_cast<size_t>(n_) * stride_ <= band_.size(), "banded copy_from beyond this storage");
+  std::copy(other.band_.begin(), other.band_.begin() + static_cast<ptrdiff_t>(n_) * stride_, band_.begin());
+  factored_ = false;
+}
+
 int BandedLdlt::factorize(double min_pivot_ratio) { return factorize_impl(min_pivot_ratio, 2); }
 
 void BandedLdlt::solve(double* b) const { solve_impl(b, true); }

@@ -577,13 +577,20 @@ void finish_links(const ContactOptions& co, RodState& in, const RodState& out) {
 
 // the incremental potential of one rod at q (its active head), with its gradient and
 // Gauss-Newton Hessian when asked; throws InputError for a degenerate rod
-double potential(const StepContext& cx, RodState& rs, const Eigen::VectorXd& q, Eigen::VectorXd* grad, BandedLdlt* hess) {
+// (with `reuse_elastic`, the elastic part of the Hessian is the one kept in rs.elastic_hessian by
+// the last call that computed it; every other part is exact at q)
+double potential(const StepContext& cx, RodState& rs, const Eigen::VectorXd& q, Eigen::VectorXd* grad, BandedLdlt* hess,
+                 bool reuse_elastic = false) {
   const RodModel& m = *cx.m;
   const int n = rs.n, size = 4 * n - 1, nfree = free_count(rs);
   double phi = 0.0;
-  if (hess) {
+  if (hess && reuse_elastic) {
+    phi = rod_energy_gradient_into(rs.rest, q.head(size), rs.frames, grad->head(size));
+    hess->copy_from(rs.elastic_hessian);
+  } else if (hess) {
     hess->resize(size);
     phi = rod_energy_gradient_hessian(rs.rest, q.head(size), rs.frames, grad->head(size), *hess, cx.hessian_mode);
+    rs.elastic_hessian.copy_from(*hess);
   } else if (grad) {
     phi = rod_energy_gradient_into(rs.rest, q.head(size), rs.frames, grad->head(size));
   } else {
@@ -597,14 +604,7 @@ double potential(const StepContext& cx, RodState& rs, const Eigen::VectorXd& q, 
     const double lin = rs.grad_prev.head(size).dot(q.head(size) - rs.q_damp_ref.head(size));
     phi = (1.0 + c) * phi - c * (rs.energy_prev + lin);
     if (grad) grad->head(size) = (1.0 + c) * grad->head(size) - c * rs.grad_prev.head(size);
-    if (hess) {
-      const int bw = hess->bandwidth();
-      for (int i = 0; i < size; ++i)
-        for (int j = std::max(0, i - bw); j <= i; ++j) {
-          const double v = hess->get(i, j);
-          if (v != 0.0) hess->add(i, j, c * v);
-        }
-    }
+    if (hess) hess->scale(1.0 + c);
   }
   // inertia and drag of the free nodes and angles
   for (int i = 0; i < n - 2; ++i) {
@@ -940,20 +940,28 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
   // assembly, no factorisation); a chord step the line search rejects is retried with a fresh one
   bool reuse_factorisation = false;
   double max_diag = 1.0;  // the last assembled Hessian's largest diagonal entry (scales a fallback step)
+  // the elastic Hessian computed at this step's first iterate may serve the later iterations
+  // (rs.elastic_hessian) while the last one was a full step (alpha 1)
+  bool elastic_kept = false, last_full_step = false;
   for (;; ++it) {
     // the gradient, with the Hessian in the same pass when a full Newton step is likely to follow
-    // (the first iteration, or the last residual far above the tolerance); otherwise the
-    // gradient alone first, and the Hessian only if the iterate is not converged
+    // (the first iteration, a kept elastic Hessian, or the last residual far above the
+    // tolerance); otherwise the gradient alone first, and the Hessian only if not converged
     const bool full = !reuse_factorisation && it < so.max_newton_iterations;
-    const bool fused = full && (it == 0 || residual > 10.0 * so.force_tolerance_N);
-    const double phi = potential(cx, rs, rs.q, &rs.grad, fused ? &rs.hessian : nullptr);
+    const bool reuse = full && so.reuse_elastic_hessian && elastic_kept && last_full_step;
+    const bool fused = full && (it == 0 || reuse || residual > 10.0 * so.force_tolerance_N);
+    const double phi = potential(cx, rs, rs.q, &rs.grad, fused ? &rs.hessian : nullptr, reuse);
+    const double last_residual = residual;
     residual = rs.grad.head(nfree).cwiseAbs().maxCoeff();
     if (!std::isfinite(phi) || !std::isfinite(residual)) return false;
     // at least one Newton step every step: a residual under the tolerance still acts, so a slow
     // drift (a rod turning in free space) is never frozen by the stopping rule
     if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
     if (full) {
-      if (!fused) potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
+      // a fresh elastic Hessian when none was assembled, or the kept one's last step did not
+      // cut the residual tenfold (the rod's shape changed too much within the step)
+      if (!fused || (reuse && residual > 0.1 * last_residual)) potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
+      elastic_kept = true;
       // an indefinite Hessian (a compressed or pre-curved rod far from rest) gets a growing
       // diagonal shift until it factorises without raised pivots (Levenberg-Marquardt), up to
       // 1000 times its largest diagonal entry, starting a decade below the last one that did
@@ -990,6 +998,7 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
     }
     rs.q.head(size) = rs.q_trial.head(size);
     if (cx.walls) requery_moved(cx, rs);
+    last_full_step = alpha == 1.0;
     reuse_factorisation = so.reuse_factorisation && alpha == 1.0 && !reuse_factorisation;
   }
   iterations += it;
@@ -1016,8 +1025,9 @@ int order_pair(int max_bandwidth, RodState& in, RodState& out) {
       out.pair_block[b++] = g++;
   }
   int bw = 0;
-  for (const RodState* rs : {&in, &out}) {
+  for (RodState* rs : {&in, &out}) {
     const int nfree = free_count(*rs);
+    for (int u = 0; u < nfree; ++u) rs->pair_map[u] = pair_index(*rs, u);
     for (int u = 0; u + 1 < nfree; ++u) {
       const int v = std::min(u + kRodHessianBandwidth, nfree - 1);
       bw = std::max(bw, pair_index(*rs, v) - pair_index(*rs, u));
@@ -1061,16 +1071,7 @@ void add_cross_block(BandedLdlt& h, const RodState& ra, const PointRef& pa, cons
 // copied in, with a diagonal shift (the links' cross blocks are added by pair_coupling)
 void copy_into_pair(RodState& in, RodState& out, double shift) {
   BandedLdlt& h = out.pair_hessian;
-  for (const RodState* rs : {&in, &out}) {
-    const int nfree = free_count(*rs), bw = rs->hessian.bandwidth();
-    for (int u = 0; u < nfree; ++u) {
-      const int gu = pair_index(*rs, u);
-      for (int v = std::max(0, u - bw); v <= u; ++v) {
-        const double x = rs->hessian.get(u, v);
-        if (x != 0.0) h.add(gu, pair_index(*rs, v), x);
-      }
-    }
-  }
+  for (const RodState* rs : {&in, &out}) h.add_mapped(rs->hessian, free_count(*rs), rs->pair_map.data(), 1.0);
   if (shift != 0.0)
     for (int i = 0; i < h.size(); ++i) h.add(i, i, shift);
 }
@@ -1089,23 +1090,28 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
   bool reuse_factorisation = false;
   Eigen::VectorXd& g = out.pair_grad;
   double max_diag = 1.0;
+  bool elastic_kept = false, last_full_step = false;
   for (;; ++it) {
     // the gradients, with the Hessians in the same pass when a full Newton step is likely to
-    // follow (as newton_solve)
+    // follow, the elastic parts kept from the step's first iterate while steps are full (as
+    // newton_solve)
     const bool full = !reuse_factorisation && it < so.max_newton_iterations;
-    const bool fused = full && (it == 0 || residual > 10.0 * so.force_tolerance_N);
-    double phi = potential(ci, in, in.q, &in.grad, fused ? &in.hessian : nullptr) +
-                 potential(co, out, out.q, &out.grad, fused ? &out.hessian : nullptr);
+    const bool reuse = full && so.reuse_elastic_hessian && elastic_kept && last_full_step;
+    const bool fused = full && (it == 0 || reuse || residual > 10.0 * so.force_tolerance_N);
+    double phi = potential(ci, in, in.q, &in.grad, fused ? &in.hessian : nullptr, reuse) +
+                 potential(co, out, out.q, &out.grad, fused ? &out.hessian : nullptr, reuse);
     phi += pair_coupling(cc, in, in.q, out, out.q, true, fused, false);
+    const double last_residual = residual;
     residual = std::max(in.grad.head(fi).cwiseAbs().maxCoeff(), out.grad.head(fo).cwiseAbs().maxCoeff());
     if (!std::isfinite(phi) || !std::isfinite(residual)) return false;
     if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
     if (full) {
-      if (!fused) {
+      if (!fused || (reuse && residual > 0.1 * last_residual)) {
         potential(ci, in, in.q, &in.grad, &in.hessian);
         potential(co, out, out.q, &out.grad, &out.hessian);
         pair_coupling(cc, in, in.q, out, out.q, true, true, false);
       }
+      elastic_kept = true;
       // the pair matrix: the links' cross blocks, both rods' own Hessians, and a diagonal shift
       // growing until it factorises (Levenberg-Marquardt)
       max_diag = 0.0;
@@ -1152,6 +1158,7 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
       requery_moved(ci, in);
       requery_moved(co, out);
     }
+    last_full_step = alpha == 1.0;
     reuse_factorisation = so.reuse_factorisation && alpha == 1.0 && !reuse_factorisation;
   }
   iterations += it;
@@ -1436,8 +1443,10 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
     rs.slots.assign(2 * static_cast<size_t>(n), ContactSlot{});
     rs.links.assign(2 * static_cast<size_t>(n), CoaxialLink{});
     rs.pair_block.assign(static_cast<size_t>(cap), 0);
+    rs.pair_map.assign(4 * static_cast<size_t>(cap), 0);
     rs.hessian = BandedLdlt(4 * cap - 1, kRodHessianBandwidth);
     rs.factor = rs.hessian;
+    rs.elastic_hessian = rs.hessian;
     contact_capacity += (m.inside >= 0 ? 4 : 2) * static_cast<size_t>(cap);  // wall slots, and links
     st.rods.push_back(std::move(rs));
   }

@@ -181,7 +181,8 @@ void register_bench(CLI::App& app) {
   struct Args {
     int nodes = 256, steps = 2000, iterations = 4;
     int triangles = 50000;
-    bool coaxial = false, json = false;
+    double tolerance_N = SolverOptions{}.force_tolerance_N;
+    bool coaxial = false, json = false, fresh_hessians = false;
     std::string instrument;
   };
   auto a = std::make_shared<Args>();
@@ -195,6 +196,9 @@ void register_bench(CLI::App& app) {
   sub->add_option("--triangles", a->triangles, "lower bound on the lumen surface's triangles")->check(CLI::Range(1000, 2000000));
   sub->add_option("--steps", a->steps, "timed steps")->check(CLI::Range(10, 1000000));
   sub->add_option("--newton", a->iterations, "Newton iterations per step at most")->check(CLI::Range(1, 100));
+  sub->add_option("--tolerance-N", a->tolerance_N, "Newton's force tolerance (N)")->check(CLI::Range(1e-9, 1.0));
+  sub->add_flag("--fresh-hessians", a->fresh_hessians,
+                "assemble the elastic Hessian at every Newton iteration (SolverOptions::reuse_elastic_hessian off)");
   sub->add_flag("--coaxial", a->coaxial, "a guidewire inside a catheter, --nodes each");
   sub->add_flag("--json", a->json, "print JSON");
   sub->callback([a] {
@@ -230,6 +234,8 @@ void register_bench(CLI::App& app) {
     const int w = a->coaxial ? 1 : 0;
     if (a->coaxial) run_inside(model, 1, 0);
     model.solver.max_newton_iterations = a->iterations;
+    model.solver.force_tolerance_N = a->tolerance_N;
+    model.solver.reuse_elastic_hessian = !a->fresh_hessians;
     const double depth = a->nodes - 1.5;
     SimState st = a->coaxial ? init_state(model, {depth - 20.0, depth}) : init_state(model, {depth});
     std::vector<Vector3d> path;
@@ -248,6 +254,7 @@ void register_bench(CLI::App& app) {
     std::vector<double> ms;
     ms.reserve(a->steps);
     double contacts = 0.0, coaxial_contacts = 0.0, nodes = 0.0, iterations = 0.0, residual = 0.0;
+    std::vector<int> by_iterations(static_cast<size_t>(a->iterations) + 1, 0);
     for (int s = 0; s < a->steps; ++s) {
       const double push = 20.0 * std::sin(2.0 * M_PI * s / 1000.0);
       in.instruments[w].depth_speed_mm_per_s = push + (a->coaxial ? 5.0 * std::sin(2.0 * M_PI * s / 400.0) : 0.0);
@@ -260,16 +267,20 @@ void register_bench(CLI::App& app) {
       coaxial_contacts += st.stats.coaxial_contacts;
       for (const RodState& rs : st.rods) nodes += rs.n - 2;
       iterations += st.stats.newton_iterations;
+      ++by_iterations[static_cast<size_t>(std::clamp(st.stats.newton_iterations, 0, a->iterations))];
       residual = std::max(residual, st.stats.residual_N);
     }
     std::sort(ms.begin(), ms.end());
     const double median = ms[ms.size() / 2], p99 = ms[std::min(ms.size() - 1, ms.size() * 99 / 100)];
     json j = {{"step_ms_median", median},
+              {"step_ms_p90", ms[ms.size() * 9 / 10]},
               {"step_ms_p99", p99},
+              {"step_ms_max", ms.back()},
               {"nodes", nodes / a->steps},
               {"contacts_per_step", contacts / a->steps},
               {"coaxial_contacts_per_step", coaxial_contacts / a->steps},
               {"newton_iterations_per_step", iterations / a->steps},
+              {"steps_by_newton_iterations", by_iterations},
               {"largest_residual_N", residual},
               {"unconverged_steps", st.stats.unconverged_steps},
               {"solver_failures", st.stats.solver_failures},

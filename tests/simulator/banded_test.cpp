@@ -255,6 +255,53 @@ TEST(BandedLdlt, KernelsMatchTheGenericLoop) {
   }
 }
 
+// add_mapped against the same scatter done entry by entry on dense matrices: two small band
+// matrices interleaved into a wider one (the coaxial pair's layout), with runs of consecutive
+// indices and gaps between them, scaled; then scale and copy_from on the result
+TEST(BandedLdlt, AddsAMappedMatrixScalesAndCopies) {
+  std::mt19937 rng(11);
+  const int na = 24, nb = 20, bw = 7, n = na + nb;
+  const Eigen::MatrixXd da = random_spd(rng, na, bw), db = random_spd(rng, nb, bw);
+  // blocks of 4 alternate between the two sources while both have some left
+  std::vector<int> ia, ib;
+  for (int g = 0, a = 0, b = 0; a < na || b < nb; ++g) {
+    const bool take_a = (g % 2 == 0 && a < na) || b >= nb;
+    for (int k = 0; k < 4; ++k) (take_a ? ia : ib).push_back(4 * g + k);
+    (take_a ? a : b) += 4;
+  }
+  ASSERT_EQ(static_cast<int>(ia.size() + ib.size()), n);
+  BandedLdlt a(na, bw), b(nb, bw), pair(n, 2 * bw + 4);
+  fill(a, da);
+  fill(b, db);
+  pair.add_mapped(a, na, ia.data(), 1.0);
+  pair.add_mapped(b, nb, ib.data(), -0.5);
+  Eigen::MatrixXd want = Eigen::MatrixXd::Zero(n, n);
+  for (int u = 0; u < na; ++u)
+    for (int v = 0; v < na; ++v) want(ia[u], ia[v]) += da(u, v);
+  for (int u = 0; u < nb; ++u)
+    for (int v = 0; v < nb; ++v) want(ib[u], ib[v]) += -0.5 * db(u, v);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) ASSERT_DOUBLE_EQ(pair.get(i, j), want(i, j)) << i << " " << j;
+  // a leading part only: the source's first 12 unknowns
+  BandedLdlt part(n, 2 * bw + 4);
+  part.add_mapped(a, 12, ia.data(), 2.0);
+  for (int u = 0; u < na; ++u)
+    for (int v = 0; v < na; ++v)
+      ASSERT_EQ(part.get(ia[u], ia[v]), u < 12 && v < 12 ? 2.0 * da(u, v) : 0.0) << u << " " << v;
+  pair.scale(3.0);
+  BandedLdlt copy(n, 2 * bw + 4);
+  copy.copy_from(pair);
+  ASSERT_EQ(copy.size(), n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) ASSERT_DOUBLE_EQ(copy.get(i, j), 3.0 * want(i, j)) << i << " " << j;
+  // the copy factorises and solves like its dense matrix (a - 0.5 b is indefinite in b's part:
+  // solve a positive definite one instead)
+  BandedLdlt spd(na, bw), spd_copy(na, bw);
+  fill(spd, da);
+  spd_copy.copy_from(spd);
+  expect_solves_like_dense(spd_copy, da, random_vector(rng, na), bw);
+}
+
 TEST(BandedLdlt, RefusesAShapeWithoutEntries) {
   test::expect_input_error([] { BandedLdlt(0, 2); }, "banded matrix", "size 0 and bandwidth 2: accepted size >= 1");
   test::expect_input_error([] { BandedLdlt(5, -1); }, "banded matrix", "bandwidth -1: accepted size >= 1, bandwidth >= 0");
@@ -274,6 +321,12 @@ TEST(BandedLdltDeathTest, BrokenInvariantsAbort) {
   a.add(0, 0, 1.0);
   a.factorize();
   EXPECT_DEATH(a.factorize(), "factorize called twice");
+  // a mapped entry outside the band, and a copy beyond the capacity
+  BandedLdlt src(4, 1), narrow(8, 1), small(3, 1);
+  src.add(1, 0, 1.0);
+  const int spread[4] = {0, 3, 4, 5};
+  EXPECT_DEATH(narrow.add_mapped(src, 4, spread, 1.0), "entry outside the band");
+  EXPECT_DEATH(small.copy_from(src), "copy_from beyond this capacity");
 }
 
 }  // namespace

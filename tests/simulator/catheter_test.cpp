@@ -325,6 +325,59 @@ TEST(Catheter, AStiffShaftWithA10000TimesSofterTipPushedIntoABlindEndStaysStable
   EXPECT_LT((st.rods[0].tip_mm - Vector3d(60, 0, 0)).norm(), 60.0);
 }
 
+// the later Newton iterations of a step reuse the elastic Hessian of its first iterate
+// (SolverOptions::reuse_elastic_hessian): a quasi-Newton step that stops at the same tolerance.
+// Against a reference converged a thousand times tighter, its motion is as close as that of fresh
+// Hessians at the default tolerance (sliding on the wall, both drift from the reference as the
+// stick/slip decisions of nearly equal states part)
+TEST(Catheter, ReusingTheElasticHessianWithinAStepGivesTheSameMotion) {
+  const VesselModel tube = blind_tube();
+  InstrumentModel reused;
+  Sheath sh;
+  sh.point_mm = Vector3d(0, 0.3, 0);
+  sh.direction = Vector3d(1, -0.12, 0.05);  // off the axis: it reaches the wall and slides along it
+  sh.bend_towards = Vector3d(0, 1, 0);
+  reused.rods.push_back(make_rod_model(uniform_instrument(400, 98, 74, 0.89, 2e-3, 1e-8, "hydrophilic", 45.0, 3.0), sh, {}));
+  InstrumentModel fresh = reused, reference = reused;
+  fresh.solver.reuse_elastic_hessian = false;
+  reference.solver.reuse_elastic_hessian = false;
+  reference.solver.force_tolerance_N = 1e-7;
+  reference.solver.max_newton_iterations = 30;
+  SimState a = init_state(reused, {20.0}), b = init_state(fresh, {20.0}), c = init_state(reference, {20.0});
+  Inputs in;
+  in.instruments.resize(1);
+  in.instruments[0].depth_mode = InstrumentInput::Mode::kVelocity;
+  in.instruments[0].roll_mode = InstrumentInput::Mode::kVelocity;
+  int64_t iterations_a = 0, iterations_b = 0;
+  double off_a = 0.0, off_b = 0.0, force_a = 0.0, force_b = 0.0;
+  int most_contacts = 0;
+  for (int s = 0; s < 600; ++s) {
+    in.instruments[0].depth_speed_mm_per_s = 40.0 * std::sin(2.0 * M_PI * s / 600.0);
+    in.instruments[0].roll_speed_rad_per_s = 3.0;
+    step(reused, tube, in, a);
+    step(fresh, tube, in, b);
+    step(reference, tube, in, c);
+    iterations_a += a.stats.newton_iterations;
+    iterations_b += b.stats.newton_iterations;
+    ASSERT_EQ(a.rods[0].n, c.rods[0].n);
+    ASSERT_EQ(b.rods[0].n, c.rods[0].n);
+    for (int i = 0; i + 2 < c.rods[0].n; ++i) {
+      off_a = std::max(off_a, (a.rods[0].q.segment<3>(4 * i) - c.rods[0].q.segment<3>(4 * i)).norm());
+      off_b = std::max(off_b, (b.rods[0].q.segment<3>(4 * i) - c.rods[0].q.segment<3>(4 * i)).norm());
+    }
+    force_a = std::max(force_a, std::abs(a.rods[0].axial_force_N - c.rods[0].axial_force_N));
+    force_b = std::max(force_b, std::abs(b.rods[0].axial_force_N - c.rods[0].axial_force_N));
+    most_contacts = std::max(most_contacts, c.stats.contacts);
+  }
+  std::printf("from the reference: reused elastic Hessians %.2e mm and %.2e N, fresh ones %.2e mm and %.2e N; Newton "
+              "iterations %lld vs %lld; up to %d contacts\n", off_a, force_a, off_b, force_b, static_cast<long long>(iterations_a),
+              static_cast<long long>(iterations_b), most_contacts);
+  EXPECT_EQ(a.stats.solver_failures, 0);
+  EXPECT_GE(most_contacts, 2);
+  EXPECT_LE(off_a, 2.0 * off_b);
+  EXPECT_LE(force_a, 2.0 * force_b);
+}
+
 TEST(Catheter, StepAllocatesNothingWhileInsertingRollingAndTouchingTheWall) {
   if (!test::malloc_counting_available()) GTEST_SKIP() << "allocations are not counted under a sanitizer";
   const VesselModel floor = test::floor_at_minus_one();

@@ -45,6 +45,18 @@ class BandedLdlt {
   /// in the matrix and its lower triangle in the band (rows - 1 - c0 <= bandwidth; checked once:
   /// a broken invariant aborts). Equal to add per entry, faster; allocates nothing.
   void add_lower_block(int base, int rows, int c0, int c1, const double* m, int ld);
+  /// Adds `scale` times the leading count x count part of `src` (as assembled) at rows and columns
+  /// index[0..count): entry (index[u], index[v]) += scale src(u, v). `index` must increase
+  /// strictly, lie in 0..n-1 and keep every mapped entry within this band (checked: a broken
+  /// invariant aborts). Runs of consecutive indices are added as contiguous column pieces: a
+  /// rod's Hessian goes into the coaxial pair's system this way. O(count * src bandwidth), allocates nothing.
+  void add_mapped(const BandedLdlt& src, int count, const int* index, double scale);
+  /// Multiplies every entry by `s` (before factorize). O(n * bandwidth), allocates nothing.
+  void scale(double s);
+  /// Becomes a copy of `other`'s matrix as assembled (size, bandwidth, entries), keeping this
+  /// storage: `other` must fit this capacity and bandwidth (checked: a broken invariant aborts).
+  /// Copies only the active columns (not the whole capacity as copy-assignment does); allocates nothing.
+  void copy_from(const BandedLdlt& other);
   /// Entry (i, j) of the matrix as assembled (before factorize), 0 outside the band.
   /// Inline: the coaxial pair's assembly copies rods' matrices entry by entry.
   double get(int i, int j) const {

@@ -83,6 +83,10 @@ struct SolverOptions {
   /// cheaper per iteration, but off by default: in wall contact it left the stiff axial mode
   /// unconverged (the wire soak's residual p99 147 N against 0.64 N with full steps)
   bool reuse_factorisation = false;
+  /// later Newton iterations of a step reuse the elastic Hessian of its first iterate (the costly
+  /// part: inertia, damping, contact and links stay exact) while the iteration before was a full
+  /// step; a fresh one whenever the last step did not cut the residual tenfold
+  bool reuse_elastic_hessian = true;
   /// coaxial instruments are solved together, as one banded system whose band follows from how
   /// their nodes interleave; when that band would exceed `coaxial_max_bandwidth` (very unequal
   /// element lengths) the step falls back to this many block Gauss-Seidel sweeps (each a Newton
@@ -217,6 +221,9 @@ struct RodState {
   // work space (not part of the physical state)
   BandedLdlt hessian{1, 0};         ///< the assembled Hessian
   BandedLdlt factor{1, 0};          ///< its factorised copy (with the Levenberg-Marquardt shift)
+  /// the elastic energy's Hessian at the step's first Newton iterate: later iterations of the step
+  /// reuse it while they converge fast (inertia, damping, contact and links recomputed exactly)
+  BandedLdlt elastic_hessian{1, 0};
   double lm_shift = 0;              ///< the last shift that factorised, relative to the largest diagonal entry
   Eigen::VectorXd grad, dq, q_trial, q_hat;
   Eigen::VectorXd grad_prev;        ///< the elastic energy's gradient at q_damp_ref (internal damping)
@@ -227,6 +234,7 @@ struct RodState {
   BandedLdlt pair_hessian{1, 0};
   Eigen::VectorXd pair_grad;
   std::vector<int> pair_block;
+  std::vector<int> pair_map;        ///< each free unknown's index in the pair system
   bool step_failed = false;         ///< this step's solve failed (rolled back at its end)
   double step_residual_N = 0;       ///< this step's last solve ended with this free force
 };

@@ -418,6 +418,16 @@ Eigen::Matrix3d friction_hessian(const ContactOptions& co, const Vector3d& a) {
   return co.friction_stiffness_N_per_mm * (a * a.transpose());
 }
 
+// an inner point inside the outer instrument is held on its axis when it is a node (slot 2i), or
+// a midpoint (2i + 1) on the outer's two distal edges; other midpoints are neither held nor wall
+// points: a straight edge whose ends are on the axis is on it to within l^2 kappa / 8 (6 um for a
+// 1 mm edge in a 20 mm bend), well inside the lumen's play, and holding them as well made the
+// coupling over-determined (three points of each straight edge on a polyline with a vertex
+// between them) and half the coupled steps unconverged. Near the outer's tip the midpoints stay:
+// with nodes alone its tip edge could pivot about a single held point (and kept a sixth of its
+// rest curvature against a stiff wire)
+inline bool held(const CoaxialLink& L, int sl) { return L.inside && (sl % 2 == 0 || L.edge <= 1); }
+
 // the links' part of the incremental potential of rod `rs` at q: as the inner instrument (its
 // own points against the outer, held fixed) and as the outer one (the inner's points, fixed,
 // against its axis)
@@ -431,7 +441,7 @@ double coaxial_potential(const StepContext& cx, const RodState& rs, const Eigen:
     const RodState& o = *cx.outer;
     for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
       const CoaxialLink& L = rs.links[sl];
-      if (!L.inside) continue;
+      if (!held(L, sl)) continue;
       const PointRef pr = point_of_slot(sl);
       const LinkTerms t = link_terms(co, L, point_pos(q, pr), edge_point(o.q, L.edge, L.t), edge_point(o.q, L.anchor_edge, L.anchor_t), d);
       phi += t.energy;
@@ -444,7 +454,7 @@ double coaxial_potential(const StepContext& cx, const RodState& rs, const Eigen:
     const RodState& in = *cx.inner;
     for (int sl = 0; sl < 2 * (in.n - 2); ++sl) {
       const CoaxialLink& L = in.links[sl];
-      if (!L.inside) continue;
+      if (!held(L, sl)) continue;
       const PointRef pc = edge_ref(L.edge, L.t), pa = edge_ref(L.anchor_edge, L.anchor_t);
       const LinkTerms t = link_terms(co, L, point_pos(in.q, point_of_slot(sl)), point_pos(q, pc), point_pos(q, pa), d);
       phi += t.energy;
@@ -472,7 +482,7 @@ double pair_coupling(const ContactOptions& co, RodState& in, const Eigen::Vector
   const bool d = gradients;
   for (int sl = 0; sl < 2 * (in.n - 2); ++sl) {
     const CoaxialLink& L = in.links[sl];
-    if (!L.inside) continue;
+    if (!held(L, sl)) continue;
     const PointRef pr = point_of_slot(sl), pc = edge_ref(L.edge, L.t), pa = edge_ref(L.anchor_edge, L.anchor_t);
     const LinkTerms t = link_terms(co, L, point_pos(qi, pr), point_pos(qo, pc), point_pos(qo, pa), d);
     phi += t.energy;
@@ -552,6 +562,13 @@ void finish_links(const ContactOptions& co, RodState& in, const RodState& out) {
   for (int sl = 0; sl < 2 * (in.n - 2); ++sl) {
     CoaxialLink& L = in.links[sl];
     if (!L.inside) continue;
+    if (!held(L, sl)) {
+      // not held: no force, its anchor at its projection (ready should it be held later)
+      L.anchor_s_mm = std::clamp((1.0 - L.t) * out.node_s_mm[L.edge] + L.t * out.node_s_mm[L.edge + 1], 0.0, out.node_s_mm[out.n - 2]);
+      L.sliding = false;
+      L.normal_force_N = L.friction_force_N = 0.0;
+      continue;
+    }
     const Vector3d p = point_pos(in.q, point_of_slot(sl));
     const LinkTerms t = link_terms(co, L, p, edge_point(out.q, L.edge, L.t), edge_point(out.q, L.anchor_edge, L.anchor_t), true);
     L.friction_force_N = -t.g_friction.dot(L.axis);
@@ -959,8 +976,9 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
     if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
     if (full) {
       // a fresh elastic Hessian when none was assembled, or the kept one's last step did not
-      // cut the residual tenfold (the rod's shape changed too much within the step)
-      if (!fused || (reuse && residual > 0.1 * last_residual)) potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
+      // cut the residual a hundredfold (the rod's shape changed too much within the step: with a
+      // tenfold rule the random soak's median residual was three times that of fresh Hessians)
+      if (!fused || (reuse && residual > 0.01 * last_residual)) potential(cx, rs, rs.q, &rs.grad, &rs.hessian);
       elastic_kept = true;
       // an indefinite Hessian (a compressed or pre-curved rod far from rest) gets a growing
       // diagonal shift until it factorises without raised pivots (Levenberg-Marquardt), up to
@@ -1035,7 +1053,7 @@ int order_pair(int max_bandwidth, RodState& in, RodState& out) {
   }
   for (int sl = 0; sl < 2 * ni; ++sl) {
     const CoaxialLink& L = in.links[sl];
-    if (!L.inside) continue;
+    if (!held(L, sl)) continue;
     const PointRef p = point_of_slot(sl);
     for (int x : {p.a, p.b}) {
       if (x >= ni) continue;
@@ -1106,7 +1124,7 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
     if (!std::isfinite(phi) || !std::isfinite(residual)) return false;
     if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
     if (full) {
-      if (!fused || (reuse && residual > 0.1 * last_residual)) {
+      if (!fused || (reuse && residual > 0.01 * last_residual)) {
         potential(ci, in, in.q, &in.grad, &in.hessian);
         potential(co, out, out.q, &out.grad, &out.hessian);
         pair_coupling(cc, in, in.q, out, out.q, true, true, false);
@@ -1650,7 +1668,7 @@ void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs&
     const RodState& out = state.rods[o];
     for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
       const CoaxialLink& L = rs.links[sl];
-      if (!L.inside || !(L.normal_force_N > so.force_tolerance_N)) continue;
+      if (!held(L, sl) || !(L.normal_force_N > so.force_tolerance_N)) continue;
       ++stats.coaxial_contacts;
       if (state.contact_count >= static_cast<int>(state.contacts.size())) continue;
       RodContact& c = state.contacts[state.contact_count++];

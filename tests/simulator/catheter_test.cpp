@@ -328,8 +328,7 @@ TEST(Catheter, AStiffShaftWithA10000TimesSofterTipPushedIntoABlindEndStaysStable
 // the later Newton iterations of a step reuse the elastic Hessian of its first iterate
 // (SolverOptions::reuse_elastic_hessian): a quasi-Newton step that stops at the same tolerance.
 // Against a reference converged a thousand times tighter, its motion is as close as that of fresh
-// Hessians at the default tolerance (sliding on the wall, both drift from the reference as the
-// stick/slip decisions of nearly equal states part)
+// Hessians at the default tolerance
 TEST(Catheter, ReusingTheElasticHessianWithinAStepGivesTheSameMotion) {
   const VesselModel tube = blind_tube();
   InstrumentModel reused;
@@ -338,6 +337,10 @@ TEST(Catheter, ReusingTheElasticHessianWithinAStepGivesTheSameMotion) {
   sh.direction = Vector3d(1, -0.12, 0.05);  // off the axis: it reaches the wall and slides along it
   sh.bend_towards = Vector3d(0, 1, 0);
   reused.rods.push_back(make_rod_model(uniform_instrument(400, 98, 74, 0.89, 2e-3, 1e-8, "hydrophilic", 45.0, 3.0), sh, {}));
+  // frictionless, so no stick/slip decision parts nearly equal states; even so, resting in the
+  // round tube the wire may roll around it with little resistance, and runs a tolerance apart end
+  // about a tenth of a mm apart: hence the comparison with fresh Hessians at the same tolerance
+  for (int c = 0; c < 4; ++c) reused.contact.mu_static[c] = reused.contact.mu_kinetic[c] = 0.0;
   InstrumentModel fresh = reused, reference = reused;
   fresh.solver.reuse_elastic_hessian = false;
   reference.solver.reuse_elastic_hessian = false;

@@ -53,9 +53,10 @@ struct ContactOptions {
   double mu_static[4] = {0.25, 0.05, 0.12, 0.15};
   double mu_kinetic[4] = {0.18, 0.03, 0.08, 0.10};
   bool enabled = true;  ///< false: no wall at all (instruments in free space)
-  /// coaxial instruments: the spring holding each point of the inner one on the outer's axis
-  /// (across the axis; its force is the normal force for their friction), > 0
-  double coaxial_stiffness_N_per_mm = 200.0;
+  /// coaxial instruments: the spring holding each held point of the inner one (its nodes, and
+  /// the midpoints of its edges on the outer's two distal edges) on the outer's axis (across the
+  /// axis; its force is the normal force for their friction), > 0
+  double coaxial_stiffness_N_per_mm = 400.0;
   /// Coulomb coefficients between an inner instrument and the lumen of the outer one, static >=
   /// kinetic >= 0 (estimates for a wire in a catheter's polymer lumen, PHYSICS.md "Friction coefficients")
   double coaxial_mu_static = 0.10;
@@ -85,7 +86,7 @@ struct SolverOptions {
   bool reuse_factorisation = false;
   /// later Newton iterations of a step reuse the elastic Hessian of its first iterate (the costly
   /// part: inertia, damping, contact and links stay exact) while the iteration before was a full
-  /// step; a fresh one whenever the last step did not cut the residual tenfold
+  /// step; a fresh one whenever the last step did not cut the residual a hundredfold
   bool reuse_elastic_hessian = true;
   /// coaxial instruments are solved together, as one banded system whose band follows from how
   /// their nodes interleave; when that band would exceed `coaxial_max_bandwidth` (very unequal

@@ -576,6 +576,7 @@ struct VesselModel::Data {
   std::vector<BundleOpening> openings;
   std::vector<Landmark> landmarks;
   Mat3 physical_to_index = Mat3::Identity();  // inverse of D diag(spacing)
+  SurfaceIndex surface_index;                 // of `surface`
 };
 
 VesselModel::VesselModel() : data_(std::make_shared<const Data>()) {}
@@ -606,7 +607,16 @@ double VesselModel::sdf_mm(const Vec3& p_lps_mm, Vec3& gradient) const {
 
 bool VesselModel::has_lumen() const { return !data_->sdf.voxels.empty(); }
 
-VesselModel vessel_model_from_sdf(Image<float> sdf_mm) {
+bool VesselModel::has_surface() const { return !data_->surface_index.empty(); }
+
+bool VesselModel::closest_on_surface(const Vec3& p_lps_mm, double max_distance_mm, SurfaceHit& hit) const {
+  return data_->surface_index.closest(p_lps_mm, max_distance_mm, hit);
+}
+
+namespace {
+
+// a model's data holding only the lumen of `sdf_mm` and its mask
+std::shared_ptr<VesselModel::Data> data_from_sdf(Image<float> sdf_mm) {
   const size_t n = sdf_mm.geometry.voxel_count();
   if (n == 0 || sdf_mm.voxels.size() != n)
     throw InputError("signed distance", "has " + std::to_string(sdf_mm.voxels.size()) + " voxels for a grid of " +
@@ -617,6 +627,24 @@ VesselModel vessel_model_from_sdf(Image<float> sdf_mm) {
   for (size_t i = 0; i < n; ++i) data->lumen.voxels[i] = sdf_mm.voxels[i] < 0.0f ? 1 : 0;
   data->physical_to_index = sdf_mm.geometry.index_to_physical_matrix().inverse();
   data->sdf = std::move(sdf_mm);
+  return data;
+}
+
+}  // namespace
+
+VesselModel vessel_model_from_sdf(Image<float> sdf_mm) {
+  VesselModel model;
+  model.data_ = data_from_sdf(std::move(sdf_mm));
+  return model;
+}
+
+VesselModel vessel_model_from_sdf(Image<float> sdf_mm, SurfaceMesh surface) {
+  auto data = data_from_sdf(std::move(sdf_mm));
+  if (surface.triangles.empty())
+    throw InputError("surface", "has no triangles (" + std::to_string(surface.vertices_mm.size()) +
+                                    " vertices): accepted a closed surface with at least one triangle");
+  data->surface_index = SurfaceIndex(surface);
+  data->surface = std::move(surface);
   VesselModel model;
   model.data_ = std::move(data);
   return model;
@@ -653,6 +681,12 @@ VesselModel load_bundle(const fs::path& dir) {
   data->openings = read_openings_json(dir / "openings.json");
   data->landmarks = read_landmarks_json(dir / "landmarks.json");
   data->physical_to_index = data->sdf.geometry.index_to_physical_matrix().inverse();
+  // the closed surface, indexed for exact contact
+  try {
+    data->surface_index = SurfaceIndex(data->surface);
+  } catch (const InputError& e) {
+    throw InputError((dir / "surface.vtp").string(), e.detail());
+  }
   VesselModel model;
   model.data_ = std::move(data);
   return model;

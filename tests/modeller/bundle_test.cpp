@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -186,6 +187,62 @@ TEST(BundleSdf, ModelFromAnEmptyImageIsRefused) {
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("non-empty"), std::string::npos) << e.what();
   }
+}
+
+TEST(BundleSurface, ModelWithASurfaceAnswersLikeItsIndex) {
+  // a sphere's mask on the rotated anisotropic grid, its marching cubes and its signed distance
+  const ImageGeometry g = aniso_grid({{30, 26, 20}});
+  const Vec3 c = g.index_to_physical(Vec3(14.3, 12.6, 9.8));
+  const Image<uint8_t> mask = mask_where(g, [&](const Vec3& p) { return (p - c).norm() < 7.0; });
+  const SurfaceMesh surface = contour_mask(mask);
+  const Image<float> sdf = lumen_signed_distance_mm(mask);
+  const VesselModel m = vessel_model_from_sdf(sdf, surface);
+  ASSERT_TRUE(m.has_surface());
+  EXPECT_TRUE(m.has_lumen());
+  EXPECT_EQ(m.surface().triangles, surface.triangles);
+  EXPECT_EQ(m.surface().vertices_mm, surface.vertices_mm);
+  const SurfaceIndex index(surface);
+  std::srand(11);
+  auto uniform = [] { return double(std::rand()) / RAND_MAX; };
+  int compared = 0;
+  for (int t = 0; t < 400; ++t) {
+    const Vec3 p = g.index_to_physical(Vec3(-2.0 + 33.0 * uniform(), -2.0 + 29.0 * uniform(), -2.0 + 23.0 * uniform()));
+    SurfaceHit a, b;
+    const double bound = t % 2 ? std::numeric_limits<double>::infinity() : 2.0;
+    const bool found = m.closest_on_surface(p, bound, a);
+    ASSERT_EQ(found, index.closest(p, bound, b));
+    if (!found) continue;
+    EXPECT_EQ(a.signed_distance_mm, b.signed_distance_mm);
+    EXPECT_EQ(a.point_mm, b.point_mm);
+    EXPECT_EQ(a.normal, b.normal);
+    EXPECT_EQ(a.triangle, b.triangle);
+    // the sign agrees with the interpolated signed distance away from the wall
+    if (std::abs(m.sdf_mm(p)) > 1.0) {
+      EXPECT_EQ(a.signed_distance_mm < 0, m.sdf_mm(p) < 0) << p.transpose();
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 100);
+}
+
+TEST(BundleSurface, ModelsWithoutASurfaceAndBadSurfaces) {
+  SurfaceHit hit;
+  hit.triangle = 7;
+  const VesselModel lumen_only = sphere_model(Vec3(0, 0, 0), 5.0);
+  EXPECT_FALSE(lumen_only.has_surface());
+  EXPECT_FALSE(lumen_only.closest_on_surface(Vec3::Zero(), std::numeric_limits<double>::infinity(), hit));
+  EXPECT_FALSE(VesselModel().has_surface());
+  EXPECT_FALSE(VesselModel().closest_on_surface(Vec3::Zero(), std::numeric_limits<double>::infinity(), hit));
+  EXPECT_EQ(hit.triangle, 7);
+  const Image<float> sdf = sphere_model(Vec3(0, 0, 0), 5.0).lumen_sdf();
+  const std::string empty = test::input_error_of([&] { vessel_model_from_sdf(sdf, SurfaceMesh()); });
+  EXPECT_EQ(empty.rfind("surface: has no triangles", 0), 0u) << empty;
+  SurfaceMesh bad = test::cylinder_surface(3.0, 10.0, 12, 4, true);
+  bad.triangles[9][2] = 1000;
+  const std::string index = test::input_error_of([&] { vessel_model_from_sdf(sdf, bad); });
+  EXPECT_EQ(index.rfind("surface: triangle 9 has vertex index 1000", 0), 0u) << index;
+  // the signed distance is checked first
+  EXPECT_EQ(test::input_error_of([&] { vessel_model_from_sdf(Image<float>(), bad); }).rfind("signed distance", 0), 0u);
 }
 
 TEST(BundleSdf, PlaneWallSitsHalfwayBetweenVoxelCentres) {
@@ -530,6 +587,34 @@ TEST(Bundle, SdfVoxelsMatchTheExactDistanceToTheSurface) {
   double worst = 0.0;
   for (size_t n = 0; n < pts.size(); ++n) worst = std::max(worst, std::abs(std::abs(double(values[n])) - exact[n]));
   EXPECT_LE(worst, 0.25) << "largest error " << worst << " mm at 2 mm spacing";
+}
+
+TEST(Bundle, LoadedSurfaceIsIndexedAndAgreesWithTheMask) {
+  // every third voxel centre: the sign of the surface's distance is the mask's (no voxel centre
+  // lies on a marching-cubes wall), its size within the signed distance image's accuracy
+  const VesselModel m = load_bundle(bundle().dir);
+  ASSERT_TRUE(m.has_surface());
+  const ImageGeometry& g = m.lumen().geometry;
+  size_t inside = 0, outside = 0;
+  double worst = 0.0;
+  for (int64_t k = 1; k < g.size[2]; k += 3)
+    for (int64_t j = 1; j < g.size[1]; j += 3)
+      for (int64_t i = 1; i < g.size[0]; i += 3) {
+        const Vec3 p = g.index_to_physical(Vec3(double(i), double(j), double(k)));
+        SurfaceHit hit;
+        ASSERT_TRUE(m.closest_on_surface(p, std::numeric_limits<double>::infinity(), hit));
+        const bool in = m.lumen().at(i, j, k) != 0;
+        ASSERT_EQ(hit.signed_distance_mm < 0, in) << "voxel " << i << " " << j << " " << k;
+        (in ? inside : outside) += 1;
+        if (std::abs(hit.signed_distance_mm) < 12.0)
+          worst = std::max(worst, std::abs(hit.signed_distance_mm - double(m.lumen_sdf().at(i, j, k))));
+      }
+  EXPECT_GT(inside, 100u);
+  EXPECT_GT(outside, 1000u);
+  EXPECT_LE(worst, 0.25) << "largest difference from lumen_sdf, mm, at 2 mm spacing";
+  // bounded: a voxel far from the wall finds nothing within 1 mm
+  SurfaceHit hit;
+  EXPECT_FALSE(m.closest_on_surface(g.index_to_physical(Vec3(0, 0, 0)), 1.0, hit));
 }
 
 TEST(Bundle, FlippedByteIsAHashMismatch) {

@@ -20,6 +20,7 @@
 #include "vasculab/modeller/mesh.h"
 #include "vasculab/modeller/mesh_repair.h"
 #include "vasculab/modeller/phantom.h"
+#include "vasculab/modeller/surface_index.h"
 
 namespace vasculab {
 
@@ -138,6 +139,15 @@ class VesselModel {
   double sdf_mm(const Vec3& p_lps_mm, Vec3& gradient) const;
   /// True when the model has a lumen signed distance (a loaded bundle or vessel_model_from_sdf).
   bool has_lumen() const;
+  /// True when the model has an indexed closed surface for closest_on_surface (a loaded bundle with
+  /// a non-empty surface.vtp, or vessel_model_from_sdf with a surface).
+  bool has_surface() const;
+  /// The exact closest point of the closed lumen surface to the LPS point `p_lps_mm` when within
+  /// `max_distance_mm` (mm, inclusive; infinity for no bound), in `hit` (LPS mm, outward unit
+  /// pseudo-normal, signed distance negative inside, index into surface().triangles); false when
+  /// none is or the model has no surface. Allocation-free, O(log triangles); safe from several
+  /// threads (SurfaceIndex::closest).
+  bool closest_on_surface(const Vec3& p_lps_mm, double max_distance_mm, SurfaceHit& hit) const;
 
   struct Data;
 
@@ -145,6 +155,7 @@ class VesselModel {
   std::shared_ptr<const Data> data_;
   friend VesselModel load_bundle(const std::filesystem::path& dir);
   friend VesselModel vessel_model_from_sdf(Image<float> sdf_mm);
+  friend VesselModel vessel_model_from_sdf(Image<float> sdf_mm, SurfaceMesh surface);
 };
 
 /// A model holding only a lumen: `sdf_mm` (mm, negative inside) and the mask sdf < 0 on its grid,
@@ -152,9 +163,15 @@ class VesselModel {
 /// for lumens built directly from a phantom. InputError("signed distance") for an empty image.
 VesselModel vessel_model_from_sdf(Image<float> sdf_mm);
 
+/// The same model with `surface` (mm, LPS, closed and outward, e.g. contour_mask of the lumen) as
+/// surface(), indexed for closest_on_surface. InputError("signed distance") as above, and
+/// InputError("surface") for a surface with no triangle or a bad one (see SurfaceIndex).
+VesselModel vessel_model_from_sdf(Image<float> sdf_mm, SurfaceMesh surface);
+
 /// Loads a bundle folder: checks manifest.json (format "vasculab-bundle", format_version 1,
 /// units "mm", frame "LPS") and that each of the nine artefacts is listed, present and has the
-/// listed sha256, then reads them all. InputError naming the file and what is wrong otherwise
+/// listed sha256, then reads them all and indexes surface.vtp for closest_on_surface (about 70 ms
+/// per 100k triangles). InputError naming the file and what is wrong otherwise
 /// (missing, hash mismatch, unsupported version, units not mm, frame not LPS, unreadable, the SDF
 /// not on the lumen's grid). Does not run validate_bundle's geometric checks.
 VesselModel load_bundle(const std::filesystem::path& dir);

@@ -710,14 +710,32 @@ Vector3d smooth_gradient(const VesselModel& vessel, const Vector3d& p, const Vec
   return g.allFinite() && g.norm() > 1e-9 ? g : trilinear;
 }
 
+// the exact distance to the wall near point p (mm, negative inside): to the vessel's surface
+// mesh, within `reach_mm`; false when the model has no surface or none lies that near
+bool exact_wall(const VesselModel& vessel, const Vector3d& p, double reach_mm, double& signed_mm) {
+  SurfaceHit hit;
+  if (!vessel.closest_on_surface(p, reach_mm, hit)) return false;
+  signed_mm = hit.signed_distance_mm;
+  return true;
+}
+
 // queries one point: tracked (active) when within the margin of the wall, otherwise free with
-// its clearance; an active point keeps its anchor
+// its clearance; an active point keeps its anchor. The SDF finds the points near the wall; for
+// them the gap is the distance to the surface mesh where the vessel has one and
+// ContactOptions::exact_surface asks for it (the trilinear SDF rounds a curved wall by up to
+// about h^2 / 8R), else the SDF's. The normal is the SDF's smoothed gradient either way: the
+// mesh's own normals are those of its facets, which jump by their dihedral angle from one facet
+// to the next (a contact sliding over them flipped its tangent plane each step), and even the
+// vertex normals blended over a marching-cubes mesh were off by up to 6 degrees; with either,
+// every step of the bench ran to the Newton limit
 void query_slot(const StepContext& cx, RodState& rs, int sl, const Eigen::VectorXd& q) {
   ContactSlot& slot = rs.slots[sl];
   const PointRef pr = point_of_slot(sl);
   const Vector3d p = point_pos(q, pr);
   Vector3d gs;
-  const double d = cx.vessel->sdf_mm(p, gs) + outer_radius(*cx.m, slot_arc(rs, sl));
+  const double radius = outer_radius(*cx.m, slot_arc(rs, sl));
+  const double sdf = cx.vessel->sdf_mm(p, gs);
+  const double d = sdf + radius;
   if (d > -cx.contact->margin_mm && gs.norm() > 1e-12) {
     if (!slot.active) {
       slot = ContactSlot{};
@@ -727,6 +745,13 @@ void query_slot(const StepContext& cx, RodState& rs, int sl, const Eigen::Vector
     // the smooth normal where the point touches or nearly does; farther out the trilinear one
     slot.normal = -(d > -0.25 * cx.contact->margin_mm ? smooth_gradient(*cx.vessel, p, gs) : gs).normalized();
     slot.gap_mm = d;
+    // the mesh's distance where the point touches or nearly does (a quarter of the margin: the
+    // two differ by hundredths of a mm, which matter only there)
+    double exact_mm = 0.0;
+    const double reach = std::abs(sdf) + 2.0 * cx.vessel->lumen_sdf().geometry.spacing_mm.maxCoeff();
+    if (cx.contact->exact_surface && d > -0.25 * cx.contact->margin_mm && cx.vessel->has_surface() &&
+        exact_wall(*cx.vessel, p, reach, exact_mm))
+      slot.gap_mm = exact_mm + radius;
     slot.queried_at_mm = p;
   } else {
     slot = ContactSlot{};

@@ -17,6 +17,8 @@
 #include "vasculab/modeller/contour.h"
 #include "vasculab/simulator/catheter.h"
 #include "vasculab/simulator/verify_physics.h"
+#include "vasculab/simulator/verify_wall.h"
+#include "cli_wall.h"
 
 namespace vasculab {
 
@@ -44,8 +46,9 @@ void register_verify(CLI::App& app) {
     bool json = false;
     double length_mm = NAN, ei = NAN, gj = NAN, tip_force_N = NAN, torque_Nmm = NAN, bend_deg = NAN, bend_radius_mm = NAN,
            mu = NAN, back_tension_N = NAN, angle_deg = NAN, tube_radius_mm = NAN, catheter_ei = NAN, wire_ei = NAN,
-           curve_length_mm = NAN, catheter_depth_mm = NAN, wire_beyond_mm = NAN;
-    int elements = 0;
+           curve_length_mm = NAN, catheter_depth_mm = NAN, wire_beyond_mm = NAN, width_mm = NAN, youngs_kPa = NAN,
+           poisson = NAN, inner_radius_mm = NAN, outer_radius_mm = NAN, pressure_kPa = NAN;
+    int elements = 0, resolution = 0;
     std::string shape;
   };
   auto a = std::make_shared<Args>();
@@ -58,9 +61,16 @@ void register_verify(CLI::App& app) {
       "--back-tension-N [--tube-radius-mm]: pull_force_N while pulled back through a rigid curved tube); tip-rest "
       "(--shape angled --angle-deg --length-mm: tip_angle_deg); coaxial-straighten (--catheter-ei --wire-ei --angle-deg "
       "--curve-length-mm [--catheter-depth-mm --wire-beyond-mm]: tip_angle_before_deg and "
-      "tip_angle_after_deg of a curved catheter before and after a straight wire is advanced through its curve). Unset "
-      "parameters take the case's defaults.");
-  sub->add_option("--case", a->name, "cantilever, torsion, capstan, tip-rest or coaxial-straighten")->required();
+      "tip_angle_after_deg of a curved catheter before and after a straight wire is advanced through its curve). The "
+      "deformable wall's (co-rotational FEM on tetrahedra, solved by the wall's own solver; simulator/WALL.md): patch-test "
+      "(max_error_mm, relative_error of a block under a uniform strain); fem-cantilever (--length-mm --width-mm "
+      "--youngs-kPa --tip-force-N [--resolution --poisson]: tip_deflection_mm, euler_bernoulli_mm); lame-cylinder "
+      "(--inner-radius-mm --outer-radius-mm --youngs-kPa --poisson --pressure-kPa: inner_displacement_mm, lame_mm, plane "
+      "strain); rigid-rotation ([--angle-deg]: relative_force, drift_mm). Unset parameters take the case's defaults.");
+  sub->add_option("--case", a->name,
+                  "cantilever, torsion, capstan, tip-rest, coaxial-straighten, patch-test, fem-cantilever, lame-cylinder or "
+                  "rigid-rotation")
+      ->required();
   sub->add_option("--length-mm", a->length_mm, "rod length (cantilever, torsion) or bend length (tip-rest), mm");
   sub->add_option("--ei", a->ei, "bending stiffness, N mm^2 (cantilever)");
   sub->add_option("--gj", a->gj, "torsional stiffness, N mm^2 (torsion)");
@@ -79,6 +89,13 @@ void register_verify(CLI::App& app) {
   sub->add_option("--curve-length-mm", a->curve_length_mm, "length of the catheter's distal curve, mm (coaxial-straighten)");
   sub->add_option("--catheter-depth-mm", a->catheter_depth_mm, "catheter inserted, mm (coaxial-straighten)");
   sub->add_option("--wire-beyond-mm", a->wire_beyond_mm, "how far the wire ends past the catheter's tip, mm (coaxial-straighten)");
+  sub->add_option("--width-mm", a->width_mm, "beam width and height, mm (fem-cantilever)");
+  sub->add_option("--youngs-kPa", a->youngs_kPa, "Young's modulus, kPa (fem-cantilever, lame-cylinder)");
+  sub->add_option("--poisson", a->poisson, "Poisson's ratio (fem-cantilever, lame-cylinder)");
+  sub->add_option("--resolution", a->resolution, "elements across the beam's section (fem-cantilever)");
+  sub->add_option("--inner-radius-mm", a->inner_radius_mm, "tube inner radius, mm (lame-cylinder)");
+  sub->add_option("--outer-radius-mm", a->outer_radius_mm, "tube outer radius, mm (lame-cylinder)");
+  sub->add_option("--pressure-kPa", a->pressure_kPa, "internal pressure, kPa (lame-cylinder)");
   sub->add_flag("--json", a->json, "print JSON");
   sub->callback([a, sub] {
     static const std::map<std::string, std::set<std::string>> allowed = {
@@ -87,10 +104,16 @@ void register_verify(CLI::App& app) {
         {"capstan", {"--bend-deg", "--bend-radius-mm", "--mu", "--back-tension-N", "--tube-radius-mm"}},
         {"tip-rest", {"--shape", "--angle-deg", "--length-mm"}},
         {"coaxial-straighten", {"--catheter-ei", "--wire-ei", "--angle-deg", "--curve-length-mm", "--catheter-depth-mm",
-                                "--wire-beyond-mm"}}};
+                                "--wire-beyond-mm"}},
+        {"patch-test", {}},
+        {"fem-cantilever", {"--length-mm", "--width-mm", "--youngs-kPa", "--poisson", "--tip-force-N", "--resolution"}},
+        {"lame-cylinder", {"--inner-radius-mm", "--outer-radius-mm", "--youngs-kPa", "--poisson", "--pressure-kPa"}},
+        {"rigid-rotation", {"--angle-deg"}}};
     const auto it = allowed.find(a->name);
     if (it == allowed.end())
-      throw InputError("--case", "\"" + a->name + "\" is not a case: accepted cantilever, torsion, capstan, tip-rest, coaxial-straighten");
+      throw InputError("--case", "\"" + a->name +
+                                     "\" is not a case: accepted cantilever, torsion, capstan, tip-rest, coaxial-straighten, "
+                                     "patch-test, fem-cantilever, lame-cylinder, rigid-rotation");
     for (const CLI::Option* o : sub->get_options()) {
       const std::string name = o->get_name();
       if (o->count() == 0 || name == "--case" || name == "--json" || name == "--help") continue;
@@ -122,6 +145,29 @@ void register_verify(CLI::App& app) {
       set(c.back_tension_N, a->back_tension_N);
       set(c.tube_radius_mm, a->tube_radius_mm);
       r = verify_capstan(c);
+    } else if (a->name == "patch-test") {
+      r = verify_patch_test(PatchTestCase{});
+    } else if (a->name == "fem-cantilever") {
+      FemCantileverCase c;
+      set(c.length_mm, a->length_mm);
+      set(c.width_mm, a->width_mm);
+      set(c.youngs_kPa, a->youngs_kPa);
+      set(c.poisson, a->poisson);
+      set(c.tip_force_N, a->tip_force_N);
+      if (a->resolution != 0) c.resolution = a->resolution;
+      r = verify_fem_cantilever(c);
+    } else if (a->name == "lame-cylinder") {
+      LameCase c;
+      set(c.inner_radius_mm, a->inner_radius_mm);
+      set(c.outer_radius_mm, a->outer_radius_mm);
+      set(c.youngs_kPa, a->youngs_kPa);
+      set(c.poisson, a->poisson);
+      set(c.pressure_kPa, a->pressure_kPa);
+      r = verify_lame_cylinder(c);
+    } else if (a->name == "rigid-rotation") {
+      RigidRotationCase c;
+      set(c.angle_deg, a->angle_deg);
+      r = verify_rigid_rotation(c);
     } else if (a->name == "coaxial-straighten") {
       CoaxialStraightenCase c;
       set(c.catheter_ei_Nmm2, a->catheter_ei);
@@ -178,18 +224,20 @@ Image<float> winding_tube_sdf(double length_mm, double amplitude_mm, double wave
 void register_bench(CLI::App& app) {
   CLI::App* bench = app.add_subcommand("bench", "Speed measurements of the real-time parts.");
   bench->require_subcommand(1);
+  register_wall_bench(*bench);
   struct Args {
     int nodes = 256, steps = 2000, iterations = 4;
     int triangles = 50000;
     double tolerance_N = SolverOptions{}.force_tolerance_N;
-    bool coaxial = false, json = false, fresh_hessians = false;
+    bool coaxial = false, json = false, fresh_hessians = false, sdf_only = false;
     std::string instrument;
   };
   auto a = std::make_shared<Args>();
   CLI::App* sub = bench->add_subcommand(
       "catheter",
       "Time the instrument step (one core, 1 ms steps) for a guidewire of --nodes nodes (1 mm elements) pushed and "
-      "twisted inside a winding tube whose surface has at least --triangles triangles, pressing on its wall; with "
+      "twisted inside a winding tube whose surface has at least --triangles triangles, pressing on its wall (contact "
+      "from that surface where points are near the wall, --sdf-only from the signed-distance image alone); with "
       "--coaxial the wire runs inside a 5F catheter of as many nodes, both pushed and pulled, the wire leading by 20 mm "
       "and sliding in the catheter. Prints step_ms_median, step_ms_p99, nodes and contacts per step.");
   sub->add_option("--nodes", a->nodes, "nodes per instrument (1 mm apart)")->check(CLI::Range(16, 4000));
@@ -199,6 +247,7 @@ void register_bench(CLI::App& app) {
   sub->add_option("--tolerance-N", a->tolerance_N, "Newton's force tolerance (N)")->check(CLI::Range(1e-9, 1.0));
   sub->add_flag("--fresh-hessians", a->fresh_hessians,
                 "assemble the elastic Hessian at every Newton iteration (SolverOptions::reuse_elastic_hessian off)");
+  sub->add_flag("--sdf-only", a->sdf_only, "wall contact from the signed-distance image alone, not the surface mesh");
   sub->add_flag("--coaxial", a->coaxial, "a guidewire inside a catheter, --nodes each");
   sub->add_flag("--json", a->json, "print JSON");
   sub->callback([a] {
@@ -206,16 +255,21 @@ void register_bench(CLI::App& app) {
     const double length = a->nodes + 60.0, radius = 3.0;
     double spacing = 0.5;
     Image<float> sdf = winding_tube_sdf(length, 6.0, 80.0, radius, spacing);
-    size_t tris = 0;
+    // the lumen's surface: the signed distance's zero level set (marching cubes on the smooth
+    // field; a binary mask's contour would be terraced by a voxel)
+    ContourOptions zero;
+    zero.iso = 0.0;
+    zero.inside_above = false;
+    SurfaceMesh surface;
     for (;;) {
-      Image<uint8_t> mask(sdf.geometry, 0);
-      for (size_t v = 0; v < mask.voxels.size(); ++v) mask.voxels[v] = sdf.voxels[v] < 0.0f ? 1 : 0;
-      tris = contour_mask(mask, true).triangles.size();
-      if (static_cast<int>(tris) >= a->triangles || spacing < 0.1) break;
+      surface = contour_surface(sdf, zero);
+      if (static_cast<int>(surface.triangles.size()) >= a->triangles || spacing < 0.1) break;
       spacing *= 0.8;
       sdf = winding_tube_sdf(length, 6.0, 80.0, radius, spacing);
     }
-    const VesselModel vessel = vessel_model_from_sdf(std::move(sdf));
+    const size_t tris = surface.triangles.size();
+    // contact against that surface (exact where points are near the wall), or the SDF alone
+    const VesselModel vessel = a->sdf_only ? vessel_model_from_sdf(std::move(sdf)) : vessel_model_from_sdf(std::move(sdf), std::move(surface));
     // a stiff guidewire (0.035 in nitinol shaft) along the axis, pushed and twisted
     InstrumentModel model;
     Sheath sh;
@@ -285,6 +339,7 @@ void register_bench(CLI::App& app) {
               {"unconverged_steps", st.stats.unconverged_steps},
               {"solver_failures", st.stats.solver_failures},
               {"surface_triangles", tris},
+              {"contact_from", a->sdf_only ? "sdf" : "surface"},
               {"instruments", model.rods.size()},
               {"steps", a->steps}};
     if (a->json)

@@ -69,12 +69,48 @@ TEST(CliVerifyPhysics, CoaxialStraightenReportsBothAngles) {
   EXPECT_EQ(j["case"], "coaxial-straighten");
   EXPECT_NEAR(j["values"]["tip_angle_before_deg"].get<double>(), 40.0, 1.0);
   // the composite beam: 40 * 100 / (100 + 900); the catheter's last edge tilts a little further
-  // on the coupling's springs (its curve's moment over 1 mm against 200 N/mm: about 0.5 degrees)
+  // on the coupling's springs (its curve's moment over 1 mm against 400 N/mm per node: about half
+  // a degree)
   EXPECT_NEAR(j["values"]["tip_angle_after_deg"].get<double>(), 4.0, 0.8);
   EXPECT_NEAR(j["values"]["wire_tip_angle_after_deg"].get<double>(), 4.0, 0.4);
   const auto bad = run_vasculab("verify physics --case coaxial-straighten --wire-beyond-mm 80");
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.err.find("--wire-beyond-mm"), std::string::npos) << bad.err;
+}
+
+TEST(CliVerifyPhysics, WallCasesReportTheirFiguresAndRefuseForeignOptions) {
+  // a short beam at a low resolution keeps this quick; the analytic answers are checked in
+  // verify_wall_test.cpp, here only that the command runs the case with the given parameters
+  auto r = run_vasculab(
+      "verify physics --case fem-cantilever --length-mm 20 --width-mm 5 --youngs-kPa 500 --tip-force-N 1e-4 --resolution 2 "
+      "--json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["case"], "fem-cantilever");
+  // F L^3 / (3 E W^4 / 12) with E = 0.5 N/mm^2
+  EXPECT_NEAR(j["values"]["euler_bernoulli_mm"].get<double>(), 1e-4 * 8000.0 / (3.0 * 0.5 * 625.0 / 12.0), 1e-12);
+  EXPECT_GT(j["values"]["tip_deflection_mm"].get<double>(), 0.0);
+  r = run_vasculab("verify physics --case rigid-rotation --angle-deg 90 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_LT(nlohmann::json::parse(r.out)["values"]["relative_force"].get<double>(), 1e-9);
+  r = run_vasculab("verify physics --case lame-cylinder --poisson 0.5");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--poisson"), std::string::npos) << r.err;
+  r = run_vasculab("verify physics --case patch-test --ei 3");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--ei: does not apply to --case patch-test"), std::string::npos) << r.err;
+}
+
+TEST(CliBenchWall, ReportsItsRateAndRefusesBadSizes) {
+  auto r = run_vasculab("bench wall --tets 768 --steps 10 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_GT(j["rate_hz"].get<double>(), 0.0);
+  EXPECT_NEAR(j["tets"].get<double>(), 768.0, 384.0);
+  EXPECT_EQ(j["inverted_element_steps"].get<int>(), 0);
+  r = run_vasculab("bench wall --tets 10");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--tets"), std::string::npos) << r.err;
 }
 
 }  // namespace

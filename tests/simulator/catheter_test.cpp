@@ -325,6 +325,53 @@ TEST(Catheter, AStiffShaftWithA10000TimesSofterTipPushedIntoABlindEndStaysStable
   EXPECT_LT((st.rods[0].tip_mm - Vector3d(60, 0, 0)).norm(), 60.0);
 }
 
+// a closed box (x from -20 to 80, y from -6 to 6, z from z0 to 6), outward: 12 triangles
+SurfaceMesh box_surface(double z0) {
+  SurfaceMesh m;
+  for (int k = 0; k < 8; ++k) m.vertices_mm.push_back(Vector3d(k & 1 ? 80 : -20, k & 2 ? 6 : -6, k & 4 ? 6 : z0));
+  // each face's corners counter-clockwise seen from outside
+  const int faces[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  for (const auto& f : faces) {
+    m.triangles.push_back({f[0], f[1], f[2]});
+    m.triangles.push_back({f[0], f[2], f[3]});
+  }
+  return m;
+}
+
+// the wall's surface mesh decides where a contact rests (ContactOptions::exact_surface): the
+// floor image puts the wall at z = -1, a box mesh given with it at z = -0.9; a wire pressed on
+// the floor by a dead load at its tip rests one radius above the mesh's floor, or above the
+// image's without the mesh or with exact_surface off
+TEST(Catheter, ExactSurfaceContactRestsOnTheMeshNotTheImage) {
+  const VesselModel image_only = test::floor_at_minus_one();
+  const VesselModel with_mesh = vessel_model_from_sdf(image_only.lumen_sdf(), box_surface(-0.9));
+  ASSERT_TRUE(with_mesh.has_surface());
+  // a soft wire from a sheath at the origin along x, its tip pushed down by 0.02 N, to rest
+  auto tip_z = [](const VesselModel& vessel, bool exact) {
+    InstrumentModel m;
+    Sheath sh;
+    sh.direction = Vector3d(1, 0, 0);
+    sh.bend_towards = Vector3d(0, 1, 0);
+    m.rods.push_back(make_rod_model(uniform_instrument(200, 5, 4, 0.9, 2e-3, 1e-6), sh, {}));
+    m.contact.exact_surface = exact;
+    m.solver.quasi_static = true;
+    SimState st = init_state(m, {30.0});
+    Inputs in;
+    in.instruments.resize(1);
+    in.instruments[0].depth_mm = 30.0;
+    in.instruments[0].tip_force_N = Vector3d(0, 0, -0.02);
+    for (int s = 0; s < 400; ++s) step(m, vessel, in, st);
+    EXPECT_EQ(st.stats.solver_failures, 0);
+    EXPECT_GT(st.stats.contacts, 0);
+    return st.rods[0].tip_mm.z();
+  };
+  // one radius (0.45 mm) above the floor, less the penalty's give under a fraction of 0.02 N
+  // (under 1e-4 mm at 200 N/mm)
+  EXPECT_NEAR(tip_z(with_mesh, true), -0.9 + 0.45, 2e-3);
+  EXPECT_NEAR(tip_z(with_mesh, false), -1.0 + 0.45, 2e-3);
+  EXPECT_NEAR(tip_z(image_only, true), -1.0 + 0.45, 2e-3);
+}
+
 // the later Newton iterations of a step reuse the elastic Hessian of its first iterate
 // (SolverOptions::reuse_elastic_hessian): a quasi-Newton step that stops at the same tolerance.
 // Against a reference converged a thousand times tighter, its motion is as close as that of fresh

@@ -53,6 +53,11 @@ struct ContactOptions {
   double mu_static[4] = {0.25, 0.05, 0.12, 0.15};
   double mu_kinetic[4] = {0.18, 0.03, 0.08, 0.10};
   bool enabled = true;  ///< false: no wall at all (instruments in free space)
+  /// near the wall, take each contact's gap from the vessel's surface mesh (its exact distance,
+  /// VesselModel::closest_on_surface) where the vessel has one, the normal from the signed-distance
+  /// image's smoothed gradient; false, or a vessel without a surface: both from the image
+  /// (PHYSICS.md "Contact")
+  bool exact_surface = true;
   /// coaxial instruments: the spring holding each held point of the inner one (its nodes, and
   /// the midpoints of its edges on the outer's two distal edges) on the outer's axis (across the
   /// axis; its force is the normal force for their friction), > 0

@@ -387,21 +387,50 @@ void build_preconditioner(const WallModel& m, WallState& s) {
   }
 }
 
-// z = (P^T L^-T L^-1 P) r with the rest factor; s.chol_work is the permuted scratch
+// z = (P^T L^-T L^-1 P) r with the rest factor (3x3 node blocks); s.chol_work is the permuted scratch
 void cholesky_solve(const WallModel& m, WallState& s, const std::vector<double>& r, std::vector<double>& z) {
-  std::vector<double>& y = s.chol_work;
-  const size_t n = y.size();
-  for (size_t i = 0; i < n; ++i) y[m.chol_perm[i]] = r[i];
-  for (size_t j = 0; j < n; ++j) {
-    const double yj = (y[j] /= m.chol_diag[j]);
-    for (int32_t k = m.chol_col_start[j]; k < m.chol_col_start[j + 1]; ++k) y[m.chol_row[k]] -= double(m.chol_value[k]) * yj;
+  double* y = s.chol_work.data();
+  const size_t n3 = s.chol_work.size();
+  const int n = static_cast<int>(n3 / 3);
+  const int32_t* row = m.chol_row.data();
+  const float* val = m.chol_value.data();
+  for (size_t i = 0; i < n3; ++i) y[m.chol_perm[i]] = r[i];
+  for (int J = 0; J < n; ++J) {
+    const double* D = &m.chol_diag[9 * static_cast<size_t>(J)];
+    double* yJ = y + 3 * J;
+    const double y0 = yJ[0] / D[0];
+    const double y1 = (yJ[1] - D[3] * y0) / D[4];
+    const double y2 = (yJ[2] - D[6] * y0 - D[7] * y1) / D[8];
+    yJ[0] = y0;
+    yJ[1] = y1;
+    yJ[2] = y2;
+    for (int32_t k = m.chol_col_start[J]; k < m.chol_col_start[J + 1]; ++k) {
+      const float* B = val + 9 * static_cast<size_t>(k);
+      double* yI = y + 3 * row[k];
+      yI[0] -= B[0] * y0 + B[1] * y1 + B[2] * y2;
+      yI[1] -= B[3] * y0 + B[4] * y1 + B[5] * y2;
+      yI[2] -= B[6] * y0 + B[7] * y1 + B[8] * y2;
+    }
   }
-  for (size_t j = n; j-- > 0;) {
-    double yj = y[j];
-    for (int32_t k = m.chol_col_start[j]; k < m.chol_col_start[j + 1]; ++k) yj -= double(m.chol_value[k]) * y[m.chol_row[k]];
-    y[j] = yj / m.chol_diag[j];
+  for (int J = n; J-- > 0;) {
+    double* yJ = y + 3 * J;
+    double t0 = yJ[0], t1 = yJ[1], t2 = yJ[2];
+    for (int32_t k = m.chol_col_start[J]; k < m.chol_col_start[J + 1]; ++k) {
+      const float* B = val + 9 * static_cast<size_t>(k);
+      const double* yI = y + 3 * row[k];
+      t0 -= B[0] * yI[0] + B[3] * yI[1] + B[6] * yI[2];
+      t1 -= B[1] * yI[0] + B[4] * yI[1] + B[7] * yI[2];
+      t2 -= B[2] * yI[0] + B[5] * yI[1] + B[8] * yI[2];
+    }
+    const double* D = &m.chol_diag[9 * static_cast<size_t>(J)];
+    const double x2 = t2 / D[8];
+    const double x1 = (t1 - D[7] * x2) / D[4];
+    const double x0 = (t0 - D[3] * x1 - D[6] * x2) / D[0];
+    yJ[0] = x0;
+    yJ[1] = x1;
+    yJ[2] = x2;
   }
-  for (size_t i = 0; i < n; ++i) z[i] = y[m.chol_perm[i]];
+  for (size_t i = 0; i < n3; ++i) z[i] = y[m.chol_perm[i]];
 }
 
 void precondition(const WallModel& m, WallState& s, const std::vector<double>& r, std::vector<double>& z, bool factor) {
@@ -503,6 +532,23 @@ void converge_rotations(const WallModel& m, WallState& s) {
 
 namespace {
 
+// the fill-reducing order of the nodes (AMD on the node graph, so that the factor keeps whole 3x3
+// blocks): perm[node] = its position in the factor
+std::vector<int32_t> node_order(const WallModel& m) {
+  const int n = m.nodes();
+  std::vector<Eigen::Triplet<double>> e;
+  e.reserve(m.block_col.size());
+  for (int i = 0; i < n; ++i)
+    for (int32_t b = m.row_start[i]; b < m.row_start[i + 1]; ++b) e.emplace_back(i, m.block_col[b], 1.0);
+  Eigen::SparseMatrix<double> G(n, n);
+  G.setFromTriplets(e.begin(), e.end());
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> inverse;
+  Eigen::AMDOrdering<int>()(G, inverse);  // new position -> node
+  std::vector<int32_t> perm(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) perm[inverse.indices()[i]] = i;
+  return perm;
+}
+
 // the Cholesky factor of the step's matrix at rest (kRestCholesky); falls back to block Jacobi
 // when the factorisation fails (it cannot for a positive mass)
 void factor_rest_matrix(WallModel& m) {
@@ -525,30 +571,61 @@ void factor_rest_matrix(WallModel& m) {
           if (v != 0.0) entries.emplace_back(row, col, v);
         }
     }
+  Eigen::SparseMatrix<double> A0(n3, n3);
+  A0.setFromTriplets(entries.begin(), entries.end());
+  // the fill-reducing order, by nodes (3x3 blocks stay whole)
+  const std::vector<int32_t> node_perm = node_order(m);
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P(n3);
+  for (int i = 0; i < m.nodes(); ++i)
+    for (int d = 0; d < 3; ++d) P.indices()[3 * i + d] = 3 * node_perm[i] + d;
   Eigen::SparseMatrix<double> A(n3, n3);
-  A.setFromTriplets(entries.begin(), entries.end());
-  Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>> llt(A);
+  A.selfadjointView<Eigen::Lower>() = A0.selfadjointView<Eigen::Lower>().twistedBy(P);
+  Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::NaturalOrdering<int>> llt(A);
   if (llt.info() != Eigen::Success) {
     m.preconditioner = WallPreconditioner::kBlockJacobi;
     return;
   }
   const Eigen::SparseMatrix<double>& L = llt.matrixL().nestedExpression();
   m.chol_perm.resize(static_cast<size_t>(n3));
-  for (int i = 0; i < n3; ++i) m.chol_perm[i] = llt.permutationP().indices()[i];
-  m.chol_diag.assign(static_cast<size_t>(n3), 0.0);
-  m.chol_col_start.assign(static_cast<size_t>(n3) + 1, 0);
-  for (int j = 0; j < n3; ++j) {
-    for (Eigen::SparseMatrix<double>::InnerIterator it(L, j); it; ++it) {
-      if (it.row() == j) {
-        m.chol_diag[j] = it.value();
-      } else {
-        VASCULAB_DEMAND(it.row() > j, "the Cholesky factor is not lower triangular");
-        m.chol_row.push_back(static_cast<int32_t>(it.row()));
-        m.chol_value.push_back(static_cast<float>(it.value()));
+  for (int i = 0; i < n3; ++i) m.chol_perm[i] = P.indices()[i];
+  // node blocks: column J's diagonal 3x3 (lower triangle) and its dense 3x3 blocks below
+  const int n = m.nodes();
+  m.chol_diag.assign(9 * static_cast<size_t>(n), 0.0);
+  m.chol_col_start.assign(static_cast<size_t>(n) + 1, 0);
+  std::vector<int32_t> slot(static_cast<size_t>(n), -1);
+  for (int J = 0; J < n; ++J) {
+    const size_t first = m.chol_row.size();
+    for (int c = 0; c < 3; ++c)
+      for (Eigen::SparseMatrix<double>::InnerIterator it(L, 3 * J + c); it; ++it) {
+        const int I = static_cast<int>(it.row()) / 3, r = static_cast<int>(it.row()) % 3;
+        VASCULAB_DEMAND(it.row() >= 3 * J + c, "the Cholesky factor is not lower triangular");
+        if (I == J) {
+          m.chol_diag[9 * static_cast<size_t>(J) + 3 * r + c] = it.value();
+          continue;
+        }
+        if (slot[I] < 0) {
+          slot[I] = static_cast<int32_t>(m.chol_row.size());
+          m.chol_row.push_back(I);
+          m.chol_value.resize(m.chol_value.size() + 9, 0.0f);
+        }
+        m.chol_value[9 * static_cast<size_t>(slot[I]) + 3 * r + c] = static_cast<float>(it.value());
       }
+    // rows ascending (memory order of y)
+    std::vector<std::pair<int32_t, std::array<float, 9>>> blocks;
+    for (size_t k = first; k < m.chol_row.size(); ++k) {
+      std::array<float, 9> v;
+      std::copy(m.chol_value.begin() + 9 * k, m.chol_value.begin() + 9 * k + 9, v.begin());
+      blocks.emplace_back(m.chol_row[k], v);
+      slot[m.chol_row[k]] = -1;
     }
-    m.chol_col_start[j + 1] = static_cast<int32_t>(m.chol_row.size());
-    VASCULAB_DEMAND(m.chol_diag[j] > 0.0, "the Cholesky factor has a non-positive diagonal");
+    std::sort(blocks.begin(), blocks.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+    for (size_t k = 0; k < blocks.size(); ++k) {
+      m.chol_row[first + k] = blocks[k].first;
+      std::copy(blocks[k].second.begin(), blocks[k].second.end(), m.chol_value.begin() + 9 * (first + k));
+    }
+    m.chol_col_start[J + 1] = static_cast<int32_t>(m.chol_row.size());
+    for (int d = 0; d < 3; ++d)
+      VASCULAB_DEMAND(m.chol_diag[9 * static_cast<size_t>(J) + 4 * d] > 0.0, "the Cholesky factor has a non-positive diagonal");
   }
 }
 

@@ -125,9 +125,11 @@ struct WallModel {
   std::vector<double> block_mass_t;                 ///< per block: mass (times identity), t (lumped: diagonal only)
   std::vector<double> block_damping_mass_t_per_s;   ///< per block: sum of alpha m, t/s
 
-  // kRestCholesky: P A0 P^T = L L^T over the 3 * nodes unknowns (held ones as identity rows):
-  // y[chol_perm[i]] = b[i]; L by columns, its diagonal apart, the rest in chol_col_start/row/value
-  // (off-diagonal values in single precision: the solves are memory-bound and it is a preconditioner)
+  // kRestCholesky: P A0 P^T = L L^T over the 3 * nodes unknowns (held ones as identity rows), P a
+  // node order (AMD on the node graph) so that L is made of 3x3 node blocks: y[chol_perm[i]] = b[i];
+  // chol_diag 9 per node (row-major, the lower triangle of L's diagonal block), per node column J
+  // the blocks chol_col_start[J] .. [J + 1] below it, each with its row node (chol_row) and 9 values
+  // (chol_value, row-major, single precision: the solves are memory-bound and it is a preconditioner)
   std::vector<int32_t> chol_perm, chol_col_start, chol_row;
   std::vector<double> chol_diag;
   std::vector<float> chol_value;

@@ -609,8 +609,8 @@ bool VesselModel::has_lumen() const { return !data_->sdf.voxels.empty(); }
 
 bool VesselModel::has_surface() const { return !data_->surface_index.empty(); }
 
-bool VesselModel::closest_on_surface(const Vec3& p_lps_mm, double max_distance_mm, SurfaceHit& hit) const {
-  return data_->surface_index.closest(p_lps_mm, max_distance_mm, hit);
+bool VesselModel::closest_on_surface(const Vec3& p_lps_mm, double max_distance_mm, SurfaceHit& hit, int hint_triangle) const {
+  return data_->surface_index.closest(p_lps_mm, max_distance_mm, hit, hint_triangle);
 }
 
 namespace {

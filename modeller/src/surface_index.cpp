@@ -411,6 +411,8 @@ SurfaceIndex::SurfaceIndex(const SurfaceMesh& mesh) {
     }
     nm.triangle = static_cast<int32_t>(t);
   }
+  leaf_of_.assign(nt, 0);
+  for (size_t i = 0; i < nt; ++i) leaf_of_[static_cast<size_t>(order[i])] = static_cast<int32_t>(i);
 }
 
 namespace {
@@ -430,11 +432,25 @@ inline Eigen::Array4d child_distances2(const float (&lo)[3][4], const float (&hi
 
 }  // namespace
 
-bool SurfaceIndex::closest(const Vec3& p_mm, double max_distance_mm, SurfaceHit& hit) const {
+bool SurfaceIndex::closest(const Vec3& p_mm, double max_distance_mm, SurfaceHit& hit, int hint_triangle) const {
   if (triangles_.empty() || !(max_distance_mm >= 0.0) || !p_mm.allFinite()) return false;
   double best2 = max_distance_mm * max_distance_mm;
   bool found = false;
   int32_t best = -1;
+  // a hint (the last query's triangle) bounds the search from the start; ties go to the lowest
+  // mesh index, so the answer does not depend on the hint or the visiting order
+  auto consider = [&](int32_t i, double d2) {
+    const bool better = d2 < best2 || (d2 == best2 && (!found || normals_[static_cast<size_t>(i)].triangle <
+                                                                      normals_[static_cast<size_t>(best)].triangle));
+    best = better ? i : best;
+    best2 = better ? d2 : best2;
+    found = found || better;
+  };
+  if (hint_triangle >= 0 && static_cast<size_t>(hint_triangle) < leaf_of_.size()) {
+    const int32_t i = leaf_of_[static_cast<size_t>(hint_triangle)];
+    const Triangle& t = triangles_[static_cast<size_t>(i)];
+    consider(i, triangle_distance2(p_mm, t.a, t.b, t.c, t.inv));
+  }
   // inner nodes still to visit, with their box distances
   struct Entry {
     int32_t node;
@@ -475,12 +491,9 @@ bool SurfaceIndex::closest(const Vec3& p_mm, double max_distance_mm, SurfaceHit&
         // no nearer than its plane
         const double h = (p_mm - t.a).dot(t.n);
         if (h * h > best2) continue;
-        const double d2 = triangle_distance2(p_mm, t.a, t.b, t.c, t.inv);
-        // the first within the bound counts even at the bound; later ones must be nearer
-        const bool better = d2 < best2 || (!found && d2 <= best2);
-        best = better ? i : best;
-        best2 = better ? d2 : best2;
-        found = found || better;
+        // the first within the bound counts even at the bound; later ones must be nearer, or as
+        // near with a lower mesh index
+        consider(i, triangle_distance2(p_mm, t.a, t.b, t.c, t.inv));
       }
     }
     // the entries just pushed came nearest first: reverse them so that the nearest pops first

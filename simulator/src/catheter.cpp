@@ -711,11 +711,13 @@ Vector3d smooth_gradient(const VesselModel& vessel, const Vector3d& p, const Vec
 }
 
 // the exact distance to the wall near point p (mm, negative inside): to the vessel's surface
-// mesh, within `reach_mm`; false when the model has no surface or none lies that near
-bool exact_wall(const VesselModel& vessel, const Vector3d& p, double reach_mm, double& signed_mm) {
+// mesh, within `reach_mm`, starting from triangle `hint` (updated to the one found); false when
+// the model has no surface or none lies that near
+bool exact_wall(const VesselModel& vessel, const Vector3d& p, double reach_mm, double& signed_mm, int& hint) {
   SurfaceHit hit;
-  if (!vessel.closest_on_surface(p, reach_mm, hit)) return false;
+  if (!vessel.closest_on_surface(p, reach_mm, hit, hint)) return false;
   signed_mm = hit.signed_distance_mm;
+  hint = hit.triangle;
   return true;
 }
 
@@ -750,7 +752,7 @@ void query_slot(const StepContext& cx, RodState& rs, int sl, const Eigen::Vector
     double exact_mm = 0.0;
     const double reach = std::abs(sdf) + 2.0 * cx.vessel->lumen_sdf().geometry.spacing_mm.maxCoeff();
     if (cx.contact->exact_surface && d > -0.25 * cx.contact->margin_mm && cx.vessel->has_surface() &&
-        exact_wall(*cx.vessel, p, reach, exact_mm))
+        exact_wall(*cx.vessel, p, reach, exact_mm, slot.surface_triangle))
       slot.gap_mm = exact_mm + radius;
     slot.queried_at_mm = p;
   } else {

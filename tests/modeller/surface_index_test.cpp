@@ -524,6 +524,33 @@ TEST(SurfaceIndex, ZeroAreaTrianglesGiveFiniteNormalsAndRightSigns) {
   EXPECT_NEAR(hit.normal.norm(), 1.0, 1e-14);
 }
 
+// a hint only bounds the search: with the right triangle, a wrong one, one far away or an invalid
+// index the answer is the same, bit for bit
+TEST(SurfaceIndex, AHintGivesTheSameAnswer) {
+  const SurfaceMesh s = icosphere(5.0, 4);
+  const SurfaceIndex index(s);
+  const std::vector<Vec3> pts = test_points(s, 6);
+  Random rnd(12);
+  for (size_t k = 0; k < pts.size(); ++k) {
+    SurfaceHit plain;
+    ASSERT_TRUE(index.closest(pts[k], kInf, plain));
+    const int hints[] = {plain.triangle, static_cast<int>(rnd.index(s.triangles.size())), -1,
+                         static_cast<int>(s.triangles.size()) + 5, (plain.triangle + 1) % static_cast<int>(s.triangles.size())};
+    for (const int h : hints) {
+      SurfaceHit hinted;
+      ASSERT_TRUE(index.closest(pts[k], kInf, hinted, h));
+      ASSERT_EQ(hinted.triangle, plain.triangle) << "hint " << h;
+      ASSERT_EQ(hinted.signed_distance_mm, plain.signed_distance_mm);
+      ASSERT_EQ(hinted.point_mm, plain.point_mm);
+      ASSERT_EQ(hinted.normal, plain.normal);
+    }
+    // a bound the hint's triangle lies outside of still finds nothing nearer than it can
+    SurfaceHit bounded;
+    EXPECT_EQ(index.closest(pts[k], 0.5 * std::abs(plain.signed_distance_mm), bounded, plain.triangle),
+              std::abs(plain.signed_distance_mm) == 0.0);
+  }
+}
+
 TEST(SurfaceIndex, ConcurrentQueriesMatchSerialOnesAndRepeat) {
   const SurfaceMesh s = icosphere(5.0, 4);
   const SurfaceIndex index(s), again(s);

@@ -147,7 +147,9 @@ class VesselModel {
   /// pseudo-normal, signed distance negative inside, index into surface().triangles); false when
   /// none is or the model has no surface. Allocation-free, O(log triangles); safe from several
   /// threads (SurfaceIndex::closest).
-  bool closest_on_surface(const Vec3& p_lps_mm, double max_distance_mm, SurfaceHit& hit) const;
+  /// `hint_triangle`: as SurfaceIndex::closest (the last hit's triangle for a point that moved
+  /// little: faster, the same answer).
+  bool closest_on_surface(const Vec3& p_lps_mm, double max_distance_mm, SurfaceHit& hit, int hint_triangle = -1) const;
 
   struct Data;
 

@@ -47,10 +47,13 @@ class SurfaceIndex {
 
   /// The point of the triangles nearest `p_mm` (mm) when within `max_distance_mm` (inclusive, to
   /// rounding; pass infinity for no bound), in `hit`; false (hit untouched) when none is, for an
-  /// empty index, a negative or NaN bound, or a non-finite `p_mm`. Ties go to the first triangle
-  /// reached. Allocation-free, O(log n) near the surface: about 1 us at random points within 1 mm of
-  /// a 70k-triangle surface, 0.7 us for a wire's nodes in order (bench/surface_index_bench.cpp).
-  bool closest(const Vec3& p_mm, double max_distance_mm, SurfaceHit& hit) const;
+  /// empty index, a negative or NaN bound, or a non-finite `p_mm`. Ties go to the lowest mesh
+  /// triangle index. `hint_triangle` (a mesh index, e.g. the last hit's triangle for a point that
+  /// moved a little; -1 or out of range: none) is tried first, which bounds the search from the
+  /// start: faster, the same answer. Allocation-free, O(log n) near the surface: about 1 us at
+  /// random points within 1 mm of a 70k-triangle surface, 0.7 us for a wire's nodes in order
+  /// (bench/surface_index_bench.cpp).
+  bool closest(const Vec3& p_mm, double max_distance_mm, SurfaceHit& hit, int hint_triangle = -1) const;
 
   /// Number of triangles indexed (the mesh's triangle count).
   size_t triangle_count() const { return triangles_.size(); }
@@ -82,6 +85,7 @@ class SurfaceIndex {
   std::vector<Node> nodes_;
   std::vector<Triangle> triangles_;
   std::vector<Normals> normals_;
+  std::vector<int32_t> leaf_of_;  // each mesh triangle's position in leaf order
 };
 
 }  // namespace vasculab

@@ -187,6 +187,9 @@ struct ContactSlot {
   /// step (smooth in the Newton loop): gap(x) = gap_mm - normal . (x - queried_at_mm) penetrates when > 0
   double gap_mm = 0;
   Eigen::Vector3d friction_force_N = Eigen::Vector3d::Zero();  ///< wall on rod in the last step
+  /// the surface mesh's triangle nearest the point at its last query: where the next one starts
+  /// looking (a hint: the answer does not depend on it, so states need not carry it)
+  int surface_triangle = -1;
 };
 
 /// One contact point's coupling to the outer instrument it runs inside (coaxial), parallel to the

@@ -4,7 +4,6 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
-#include <map>
 #include <random>
 #include <sstream>
 #include <string>
@@ -43,25 +42,6 @@ void kuhn_cell(const std::array<int32_t, 8>& c, const std::vector<Vec3>& p, std:
   }
 }
 
-// the faces of `mesh` that belong to one tetrahedron only, outward
-std::vector<std::array<int32_t, 3>> boundary_faces(const TetMesh& mesh) {
-  static const int kFace[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
-  std::map<std::array<int32_t, 3>, std::pair<int, std::array<int32_t, 3>>> count;
-  std::vector<std::array<int32_t, 3>> order, out;
-  for (const auto& t : mesh.tetrahedra)
-    for (const auto& f : kFace) {
-      std::array<int32_t, 3> tri = {t[f[0]], t[f[1]], t[f[2]]}, key = tri;
-      std::sort(key.begin(), key.end());
-      auto& c = count[key];
-      if (c.first++ == 0) {
-        c.second = tri;
-        order.push_back(key);
-      }
-    }
-  for (const auto& k : order)
-    if (count[k].first == 1) out.push_back(count[k].second);
-  return out;
-}
 
 // uniform in [-1, 1) from a seeded Mersenne twister (its raw output is the same everywhere)
 double jitter_value(std::mt19937& g) { return 2.0 * (static_cast<double>(g()) / 4294967296.0) - 1.0; }
@@ -144,7 +124,7 @@ TetMesh make_tube_tet_mesh(const TubeMeshSpec& s) {
       }
   mesh.region.assign(mesh.tetrahedra.size(), kRegionWall);
   mesh.region_names[kRegionWall] = "wall";
-  for (const auto& f : boundary_faces(mesh)) {
+  for (const auto& f : tet_boundary_faces(mesh.tetrahedra)) {
     int all_r0 = 1, all_r1 = 1, all_z0 = 1, all_z1 = 1;
     for (int32_t v : f) {
       const int ir = v % nr, iz = v / (nr * na);

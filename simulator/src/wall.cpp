@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <set>
 #include <sstream>
 #include <string>
@@ -634,6 +635,25 @@ void factor_rest_matrix(WallModel& m) {
 
 // ---- model building --------------------------------------------------------------------------
 
+std::vector<std::array<int32_t, 3>> tet_boundary_faces(const std::vector<std::array<int32_t, 4>>& tets) {
+  static const int kFace[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
+  std::map<std::array<int32_t, 3>, std::pair<int, std::array<int32_t, 3>>> count;
+  std::vector<std::array<int32_t, 3>> order, out;
+  for (const auto& t : tets)
+    for (const auto& f : kFace) {
+      std::array<int32_t, 3> tri = {t[f[0]], t[f[1]], t[f[2]]}, key = tri;
+      std::sort(key.begin(), key.end());
+      auto& c = count[key];
+      if (c.first++ == 0) {
+        c.second = tri;
+        order.push_back(key);
+      }
+    }
+  for (const auto& k : order)
+    if (count[k].first == 1) out.push_back(count[k].second);
+  return out;
+}
+
 WallModel make_wall_model(const TetMesh& mesh, const WallModelOptions& o) {
   check_options(o);
   if (mesh.vertices_mm.empty() || mesh.tetrahedra.empty())
@@ -702,28 +722,10 @@ WallModel make_wall_model(const TetMesh& mesh, const WallModelOptions& o) {
     for (int32_t a : nd) m.lumped_mass_t[a] += 0.25 * mat.density_t_per_mm3 * V;
   }
   // boundary faces of the simulated tetrahedra, outward
-  {
-    static const int kFace[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
-    std::vector<std::array<int32_t, 3>> order;
-    std::map<std::array<int32_t, 3>, std::pair<int, std::array<int32_t, 3>>> count;
-    for (const auto& t : m.tets)
-      for (const auto& f : kFace) {
-        std::array<int32_t, 3> tri = {t[f[0]], t[f[1]], t[f[2]]}, key = tri;
-        std::sort(key.begin(), key.end());
-        auto& c = count[key];
-        if (c.first++ == 0) {
-          c.second = tri;
-          order.push_back(key);
-        }
-      }
-    for (const auto& key : order) {
-      const auto& c = count[key];
-      if (c.first != 1) continue;
-      m.boundary_triangles.push_back(c.second);
-      const auto& tri = c.second;
-      const double A = triangle_area(m.rest_mm[tri[0]], m.rest_mm[tri[1]], m.rest_mm[tri[2]]);
-      for (int32_t v : tri) m.node_area_mm2[v] += A / 3.0;
-    }
+  for (const auto& tri : tet_boundary_faces(m.tets)) {
+    m.boundary_triangles.push_back(tri);
+    const double A = triangle_area(m.rest_mm[tri[0]], m.rest_mm[tri[1]], m.rest_mm[tri[2]]);
+    for (int32_t v : tri) m.node_area_mm2[v] += A / 3.0;
   }
   // tagged faces: lumen surface, tissue support, openings
   for (size_t f = 0; f < mesh.faces.size(); ++f) {

@@ -170,6 +170,11 @@ struct WallState {
   std::vector<double> lhs, rhs, dv, r, z, p, q, precond, chol_work;
 };
 
+/// The faces that belong to one tetrahedron only (the boundary of a positively oriented tet
+/// mesh), each oriented outward, in the order first met going through `tets` (vertex indices as
+/// given). O(faces log faces).
+std::vector<std::array<int32_t, 3>> tet_boundary_faces(const std::vector<std::array<int32_t, 4>>& tets);
+
 /// Builds the model of the wall tetrahedra of `mesh` (those whose region is in
 /// options.simulated_regions) with FEM elements or springs on their edges (options.kind); the
 /// boundary conditions come from the tagged faces (openings, outer surface) and the explicit

@@ -164,6 +164,19 @@ uint64_t edge_key(int32_t a, int32_t b) {
   return (static_cast<uint64_t>(static_cast<uint32_t>(a)) << 32) | static_cast<uint32_t>(b);
 }
 
+// the spring on edge (i, j), added (stiffness 0, rest length |x_i - x_j| at rest, damping beta_s)
+// the first time the edge is met; its index in m.springs
+size_t spring_of_edge(WallModel& m, std::unordered_map<uint64_t, size_t>& edge, int32_t i, int32_t j, double beta_s) {
+  const auto [it, fresh] = edge.emplace(edge_key(i, j), m.springs.size());
+  if (fresh) {
+    m.springs.push_back({std::min(i, j), std::max(i, j)});
+    m.spring_k_N_per_mm.push_back(0.0);
+    m.spring_rest_mm.push_back((m.rest_mm[i] - m.rest_mm[j]).norm());
+    m.spring_beta_s.push_back(beta_s);
+  }
+  return it->second;
+}
+
 // ---- rotations -------------------------------------------------------------------------------
 
 // the rotation of F's polar decomposition, warm-started from q: Mueller, Bender, Chentanez &
@@ -760,17 +773,11 @@ WallModel make_wall_model(const TetMesh& mesh, const WallModelOptions& o) {
       for (int a = 0; a < 4; ++a)
         for (int b = a + 1; b < 4; ++b) {
           const int32_t i = m.tets[t][a], j = m.tets[t][b];
-          const auto [it, fresh] = edge.emplace(edge_key(i, j), m.springs.size());
-          const double L = (m.rest_mm[i] - m.rest_mm[j]).norm();
-          if (fresh) {
-            m.springs.push_back({std::min(i, j), std::max(i, j)});
-            m.spring_k_N_per_mm.push_back(0.0);
-            m.spring_rest_mm.push_back(L);
-            m.spring_beta_s.push_back(0.0);
-          }
+          const size_t e = spring_of_edge(m, edge, i, j, 0.0);
+          const double L = m.spring_rest_mm[e];
           const double k = mat.youngs_N_per_mm2 * m.tet_volume_mm3[t] / (L * L);
-          m.spring_k_N_per_mm[it->second] += k;
-          m.spring_beta_s[it->second] += k * mat.rayleigh_beta_s;  // stiffness-weighted mean, divided below
+          m.spring_k_N_per_mm[e] += k;
+          m.spring_beta_s[e] += k * mat.rayleigh_beta_s;  // stiffness-weighted mean, divided below
         }
     }
     for (size_t e = 0; e < m.springs.size(); ++e) m.spring_beta_s[e] /= m.spring_k_N_per_mm[e];
@@ -848,15 +855,9 @@ WallModel make_wall_model(const SurfaceMesh& surface, double thickness_mm, const
       m.lumped_mass_t[tri[k]] += mat.density_t_per_mm3 * thickness_mm * A / 3.0;
       m.anchor_N_per_mm[tri[k]] += o.tissue_support_N_per_mm3 * A / 3.0;
       const int32_t i = tri[k], j = tri[(k + 1) % 3];
-      const auto [it, fresh] = edge.emplace(edge_key(i, j), m.springs.size());
-      const double L = (m.rest_mm[i] - m.rest_mm[j]).norm();
-      if (fresh) {
-        m.springs.push_back({std::min(i, j), std::max(i, j)});
-        m.spring_k_N_per_mm.push_back(0.0);
-        m.spring_rest_mm.push_back(L);
-        m.spring_beta_s.push_back(mat.rayleigh_beta_s);
-      }
-      m.spring_k_N_per_mm[it->second] += mat.youngs_N_per_mm2 * thickness_mm * A / (L * L);
+      const size_t e = spring_of_edge(m, edge, i, j, mat.rayleigh_beta_s);
+      const double L = m.spring_rest_mm[e];
+      m.spring_k_N_per_mm[e] += mat.youngs_N_per_mm2 * thickness_mm * A / (L * L);
     }
   }
   apply_vertex_conditions(m, o);

@@ -160,6 +160,33 @@ TEST(Wall, TwoRunsAreBitIdentical) {
   EXPECT_EQ(a.stats.cg_iterations_total, b.stats.cg_iterations_total);
 }
 
+// The default CG tolerance (a loose 1e-2 relative residual, chosen for speed) must not change the
+// motion: the force is recomputed from the positions every step, so the solve's error acts like a
+// slightly different tangent and does not accumulate. Compared with a 1e-10 solve of the same loads.
+TEST(Wall, TheDefaultCgToleranceFollowsATightSolve) {
+  TubeMeshSpec spec;
+  spec.axial = 8;
+  WallModelOptions loose_options, tight_options;
+  tight_options.cg_tolerance = 1e-10;
+  tight_options.cg_max_iterations = 2000;
+  ASSERT_GE(loose_options.cg_tolerance, 1e-3);  // the point of the test: the default is loose
+  const WallModel loose = make_wall_model(make_tube_tet_mesh(spec), loose_options);
+  const WallModel tight = make_wall_model(make_tube_tet_mesh(spec), tight_options);
+  WallState a = init_wall_state(loose), b = init_wall_state(tight);
+  double worst = 0.0, largest = 0.0;
+  for (int chunk = 0; chunk < 30; ++chunk) {  // 300 steps, compared every 10
+    run_tube(loose, a, 10, 11u + chunk);
+    run_tube(tight, b, 10, 11u + chunk);
+    for (size_t i = 0; i < a.x_mm.size(); ++i) {
+      worst = std::max(worst, (a.x_mm[i] - b.x_mm[i]).norm());
+      largest = std::max(largest, (b.x_mm[i] - tight.rest_mm[i]).norm());
+    }
+  }
+  ASSERT_GT(largest, 0.05);  // the loads dent the tube by tenths of a millimetre
+  EXPECT_LT(worst, 1e-3 * largest) << "worst " << worst << " mm of " << largest << " mm";
+  EXPECT_LT(a.stats.cg_iterations_total, b.stats.cg_iterations_total);
+}
+
 TEST(Wall, StepAllocatesNothing) {
   if (!test::malloc_counting_available()) GTEST_SKIP() << "allocations are not counted under a sanitizer";
   TubeMeshSpec spec;

@@ -80,7 +80,7 @@ struct WallModelOptions {
   std::vector<std::array<int32_t, 2>> fixed_dofs;       ///< Dirichlet on one axis: (vertex, axis 0..2)
   std::vector<WallAnchor> anchors;                      ///< elastic anchors to rest positions
   double dt_s = 1e-3;                                   ///< step length, s
-  double cg_tolerance = 1e-4;                           ///< CG stops when |r| <= tolerance |b|
+  double cg_tolerance = 1e-2;                           ///< CG stops when |r| <= tolerance |b|
   int cg_max_iterations = 200;
   int polar_iterations = 3;                             ///< warm-started rotation updates per element and step
   WallPreconditioner preconditioner = WallPreconditioner::kRestCholesky;
@@ -92,7 +92,7 @@ struct WallModelOptions {
 /// only by the step.
 struct WallModel {
   WallModelKind kind = WallModelKind::kFem;
-  double dt_s = 1e-3, cg_tolerance = 1e-4;
+  double dt_s = 1e-3, cg_tolerance = 1e-2;
   int cg_max_iterations = 200, polar_iterations = 3;
   WallPreconditioner preconditioner = WallPreconditioner::kRestCholesky;
   WallThresholds thresholds;

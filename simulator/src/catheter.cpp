@@ -13,6 +13,7 @@
 #include "vasculab/common/error.h"
 #include "vasculab/modeller/bundle.h"
 #include "vasculab/simulator/rod_hessian.h"
+#include "vasculab/simulator/wall_contact.h"
 
 namespace vasculab {
 
@@ -234,7 +235,14 @@ struct StepContext {
   const RodState* inner = nullptr;
   // true when the pair is solved together: the links are then pair_coupling's, not potential's
   bool pair = false;
+  // a deformable wall (or null): its model and state, the interpolation phase of this step, and
+  // how far it may have moved into the lumen (its largest displacement, plus a tenth of the margin)
+  const WallContactModel* wall = nullptr;
+  const WallContactState* wall_state = nullptr;
+  double wall_phase = 1.0;
+  double wall_give_mm = 0.0;
 };
+
 
 double outer_radius(const RodModel& m, double s) { return 0.5 * section_at(m.spec, s).outer_diameter_mm; }
 
@@ -287,6 +295,32 @@ constexpr double kPenaltyStiffeningMm = 0.05;
 double wall_energy(double k, double g) { return 0.5 * k * g * g + k * g * g * g / (3.0 * kPenaltyStiffeningMm); }
 double wall_force(double k, double g) { return k * g * (1.0 + g / kPenaltyStiffeningMm); }
 double wall_stiffness(double k, double g) { return k * (1.0 + 2.0 * g / kPenaltyStiffeningMm); }
+
+// the normal penalty at an active point whose tangent-plane gap is g: energy (N mm), force (N)
+// and stiffness (N/mm) for g > 0. On the deformable wall the contact spring acts in series with
+// the wall's compliance c at the point: the wall gives c (f - f_ref) more under a force f than
+// under the f_ref it has already been given, so the spring's own compression d solves
+// g + c f_ref = d + c f(d), f(d) the rigid law. The energy is the spring's plus c f^2 / 2 (its
+// derivative in g is f), the stiffness f' / (1 + c f'). At rest (f = f_ref) this is the rigid law
+// against the deformed wall; the series form is what keeps the staggered exchange with a soft
+// wall stable (WALL.md)
+struct Penalty {
+  double g, energy = 0.0, force = 0.0, stiffness = 0.0;
+};
+Penalty normal_penalty(const StepContext& cx, const ContactSlot& slot, double g) {
+  const double k = cx.contact->wall_stiffness_N_per_mm;
+  const double c = cx.wall && slot.wall_triangle >= 0 ? cx.wall->compliance_mm_per_N : 0.0;
+  Penalty p{g + c * slot.wall_force_ref_N};
+  if (!(p.g > 0.0)) return p;
+  // d from c k d^2 / g0 + (1 + c k) d - g = 0, in the form that stays exact as c -> 0
+  const double a = c * k / kPenaltyStiffeningMm, b = 1.0 + c * k;
+  const double d = 2.0 * p.g / (b + std::sqrt(b * b + 4.0 * a * p.g));
+  p.force = wall_force(k, d);
+  const double fd = wall_stiffness(k, d);
+  p.energy = wall_energy(k, d) + 0.5 * c * p.force * p.force;
+  p.stiffness = fd / (1.0 + c * fd);
+  return p;
+}
 
 // friction as a Huber potential of the tangential offset from the anchor: quadratic (stick
 // spring) up to the Coulomb force, linear beyond
@@ -650,18 +684,17 @@ double potential(const StepContext& cx, RodState& rs, const Eigen::VectorXd& q, 
   }
   // wall contact and friction at the tracked points
   if (cx.walls) {
-    const double kw = cx.contact->wall_stiffness_N_per_mm;
     for (int sl = 0; sl < 2 * (n - 2); ++sl) {
       const ContactSlot& slot = rs.slots[sl];
       if (!slot.active) continue;
       const PointRef pr = point_of_slot(sl);
       const Vector3d p = point_pos(q, pr);
       // the wall as the tangent plane of the step's query: smooth within the Newton loop
-      const double g = slot.gap_mm - slot.normal.dot(p - slot.queried_at_mm);
-      if (g > 0.0) {
-        phi += wall_energy(kw, g);
-        if (grad) add_point_gradient(*grad, pr, -wall_force(kw, g) * slot.normal);
-        if (hess) add_point_hessian(*hess, pr, wall_stiffness(kw, g) * slot.normal * slot.normal.transpose(), nfree);
+      const Penalty pen = normal_penalty(cx, slot, slot.gap_mm - slot.normal.dot(p - slot.queried_at_mm));
+      if (pen.g > 0.0) {
+        phi += pen.energy;
+        if (grad) add_point_gradient(*grad, pr, -pen.force * slot.normal);
+        if (hess) add_point_hessian(*hess, pr, pen.stiffness * slot.normal * slot.normal.transpose(), nfree);
       }
       const int c = static_cast<int>(section_at(m.spec, slot_arc(rs, sl)).coating);
       const double mu = slot.sliding ? cx.contact->mu_kinetic[c] : cx.contact->mu_static[c];
@@ -738,11 +771,42 @@ void query_slot(const StepContext& cx, RodState& rs, int sl, const Eigen::Vector
   const double radius = outer_radius(*cx.m, slot_arc(rs, sl));
   const double sdf = cx.vessel->sdf_mm(p, gs);
   const double d = sdf + radius;
-  if (d > -cx.contact->margin_mm && gs.norm() > 1e-12) {
+  const double give = cx.wall_give_mm;  // a deformable wall may have come this far into the lumen
+  if (d + give > -cx.contact->margin_mm && gs.norm() > 1e-12) {
     if (!slot.active) {
       slot = ContactSlot{};
       slot.active = true;
       slot.anchor_mm = p;
+    }
+    const bool was_on_wall = slot.wall_triangle >= 0;
+    slot.wall_triangle = -1;
+    // on a deformable wall's lumen: the gap and normal of the deformed, time-interpolated wall
+    if (cx.wall) {
+      const WallCoupling& wc = cx.wall->coupling;
+      const WallModel& wm = *cx.wall->wall;
+      WallPoint wp;
+      const double reach = std::abs(sdf) + give + cx.contact->margin_mm + 2.0 * cx.vessel->lumen_sdf().geometry.spacing_mm.maxCoeff();
+      if (wc.locate(p, reach, wp)) {
+        const WallState& ws = cx.wall_state->wall;
+        const WallCouplingState& cs = cx.wall_state->coupling;
+        // small-deformation contact: the rest normal, smooth over the lumen, and the gap to the
+        // wall moved by its displacement along it. The deformed triangles' normals turn through a
+        // dent's slopes from one step to the next; with them a tip pressed into its own dent was
+        // pushed sideways each step, back and forth, and never settled
+        const Vector3d u = wc.displacement_mm(wm, ws, cs, wp, cx.wall_phase);
+        // the stick anchor is a point of the wall: it moves with the wall's material (held fixed
+        // in space, the wall's own give under the friction force fed a stick-slip cycle that
+        // never settled)
+        if (was_on_wall) slot.anchor_mm += u - slot.wall_u_mm;
+        slot.wall_u_mm = u;
+        slot.normal = -wp.rest_normal;
+        slot.gap_mm = wp.rest_signed_mm - wp.rest_normal.dot(u) + radius;
+        slot.wall_triangle = wp.lumen_triangle;
+        slot.wall_bary = wp.bary;
+        slot.wall_force_ref_N = slot.normal_force_N;
+        slot.queried_at_mm = p;
+        return;
+      }
     }
     // the smooth normal where the point touches or nearly does; farther out the trilinear one
     slot.normal = -(d > -0.25 * cx.contact->margin_mm ? smooth_gradient(*cx.vessel, p, gs) : gs).normalized();
@@ -759,7 +823,7 @@ void query_slot(const StepContext& cx, RodState& rs, int sl, const Eigen::Vector
     slot = ContactSlot{};
     // free: beyond the margin; it may move until it is half the margin from the wall, so it can
     // always move at least half the margin before the next query
-    slot.clearance_mm = std::isfinite(d) ? -d - 0.5 * cx.contact->margin_mm : 0.0;
+    slot.clearance_mm = std::isfinite(d) ? -d - give - 0.5 * cx.contact->margin_mm : 0.0;
     slot.queried_at_mm = p;
   }
 }
@@ -803,15 +867,14 @@ double free_point_step_limit(const RodState& rs) {
 
 // after the step: the normal forces, the friction return map (stick, slip, re-stick)
 void finish_contacts(const StepContext& cx, RodState& rs) {
-  const double kw = cx.contact->wall_stiffness_N_per_mm, kt = cx.contact->friction_stiffness_N_per_mm;
+  const double kt = cx.contact->friction_stiffness_N_per_mm;
   for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
     ContactSlot& slot = rs.slots[sl];
     if (!slot.active) continue;
     const PointRef pr = point_of_slot(sl);
     const Vector3d p = point_pos(rs.q, pr);
     const double s = slot_arc(rs, sl);
-    const double g = slot.gap_mm - slot.normal.dot(p - slot.queried_at_mm);
-    const double nf = g > 0.0 ? wall_force(kw, g) : 0.0;
+    const double nf = normal_penalty(cx, slot, slot.gap_mm - slot.normal.dot(p - slot.queried_at_mm)).force;
     const int c = static_cast<int>(section_at(cx.m->spec, s).coating);
     const double mus = cx.contact->mu_static[c], muk = cx.contact->mu_kinetic[c];
     // the friction this step applied (lagged normal force, anchor before the update)
@@ -1520,7 +1583,10 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
 
 // ---- the step --------------------------------------------------------------------------------------
 
-void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs& inputs, SimState& state) {
+namespace {
+
+void step_impl(const InstrumentModel& model, const VesselModel& vessel, const Inputs& inputs, SimState& state,
+               const WallContactModel* wall, WallContactState* wall_state) {
   const SolverOptions& so = model.solver;
   StepStats& stats = state.stats;
   stats.newton_iterations = 0;
@@ -1555,6 +1621,12 @@ void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs&
     if (m.inside >= 0 && m.inside < rods) cx.outer = &state.rods[m.inside];
     const int k = inner_of(r);
     if (k >= 0) cx.inner = &state.rods[k];
+    if (wall && walls) {
+      cx.wall = wall;
+      cx.wall_state = wall_state;
+      cx.wall_phase = wall->coupling.phase(wall_state->coupling);
+      cx.wall_give_mm = wall_state->wall.stats.max_displacement_mm + 0.1 * model.contact.margin_mm;
+    }
     return cx;
   };
   // 1. the proximal ends move; the material slides along each rod's current line by the depth
@@ -1711,9 +1783,46 @@ void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs&
       c.sliding = L.sliding;
     }
   }
+  // 6. a deformable wall takes the contact forces (normal and friction, the rods' on it) as
+  // impulses of this step and steps every K-th call
+  if (wall && walls) {
+    const WallModel& wm = *wall->wall;
+    for (int r = 0; r < rods; ++r) {
+      const RodState& rs = state.rods[r];
+      for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
+        const ContactSlot& slot = rs.slots[sl];
+        if (!slot.active || slot.wall_triangle < 0 || !(slot.normal_force_N > 0.0)) continue;
+        WallPoint wp;
+        wp.lumen_triangle = slot.wall_triangle;
+        wp.bary = slot.wall_bary;
+        const Vector3d on_rod = slot.normal_force_N * slot.normal + slot.friction_force_N;
+        if (on_rod.allFinite()) wall->coupling.add_contact_force(wm, wall_state->coupling, wp, -on_rod, h);
+      }
+    }
+    wall->coupling.advance(wm, wall_state->wall, wall_state->coupling);
+  }
   if (limited) ++stats.rate_limited_steps;
   state.time_s += h;
   ++state.steps;
+}
+
+}  // namespace
+
+void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs& inputs, SimState& state) {
+  step_impl(model, vessel, inputs, state, nullptr, nullptr);
+}
+
+void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs& inputs, SimState& state,
+          const WallContactModel& wall, WallContactState& wall_state) {
+  step_impl(model, vessel, inputs, state, &wall, &wall_state);
+}
+
+void check_wall_contact(const InstrumentModel& model, const WallContactModel& wall) {
+  const double K = wall.coupling.instrument_steps_per_wall_step();
+  const double want = K * model.solver.dt_s, have = wall.wall->dt_s;
+  if (!(std::abs(have - want) <= 1e-9 * want))
+    throw InputError("wall.dt_s", "is " + num(have) + " s; accepted: " + num(want) + " s (instrument_steps_per_wall_step " +
+                                      num(K) + " x solver.dt_s " + num(model.solver.dt_s) + " s)");
 }
 
 std::vector<Vector3d> rod_positions(const SimState& state, int r) {

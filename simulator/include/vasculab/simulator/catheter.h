@@ -26,6 +26,8 @@
 namespace vasculab {
 
 class VesselModel;
+struct WallContactModel;
+struct WallContactState;
 
 /// The access sheath: where and in which direction every instrument enters.
 struct Sheath {
@@ -190,6 +192,16 @@ struct ContactSlot {
   /// the surface mesh's triangle nearest the point at its last query: where the next one starts
   /// looking (a hint: the answer does not depend on it, so states need not carry it)
   int surface_triangle = -1;
+  /// on a deformable wall (the step overload with a WallContactModel): the wall's lumen triangle
+  /// under the point at its query (-1: the rigid vessel's wall), the barycentric point on it, and
+  /// the normal force the wall had already been given there (the last step's), N. Set by every
+  /// query of an active point, so states need not carry them.
+  int wall_triangle = -1;
+  Eigen::Vector3d wall_bary = Eigen::Vector3d::Zero();
+  double wall_force_ref_N = 0;
+  /// the wall's displacement at the point at that query (mm), so the next query moves the stick
+  /// anchor with the wall's material
+  Eigen::Vector3d wall_u_mm = Eigen::Vector3d::Zero();
 };
 
 /// One contact point's coupling to the outer instrument it runs inside (coaxial), parallel to the
@@ -294,6 +306,20 @@ void place_rod_along(const InstrumentModel& model, SimState& state, int r, const
 /// friction (when vessel.has_lumen() and contact is enabled), and fills the outputs. Allocates
 /// nothing and never throws: a failed solve rolls the step back and is counted in stats.
 void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs& inputs, SimState& state);
+
+/// As above, with a deformable vessel wall (wall_contact.h, WALL.md "Coupling to the
+/// instruments"): contact points that lie on the wall's lumen touch the wall as it has deformed
+/// (interpolated in time between its last two states), through the contact spring in series with
+/// the wall's compliance there; their forces (normal and friction) go to the wall as impulses,
+/// and every K-th call steps the wall (K = its instrument_steps_per_wall_step). Points elsewhere
+/// touch `vessel` as in the rigid step. The wall's model.dt_s should be K times
+/// model.solver.dt_s (check_wall_contact). Allocates nothing and never throws.
+void step(const InstrumentModel& model, const VesselModel& vessel, const Inputs& inputs, SimState& state,
+          const WallContactModel& wall, WallContactState& wall_state);
+
+/// InputError("wall.dt_s", ...) unless the wall steps once every K instrument steps (its dt_s
+/// equals K times model.solver.dt_s, to 1e-9 relative).
+void check_wall_contact(const InstrumentModel& model, const WallContactModel& wall);
 
 /// Positions of rod r's active nodes from the tip to the sheath (without the ghost), mm.
 std::vector<Eigen::Vector3d> rod_positions(const SimState& state, int r);

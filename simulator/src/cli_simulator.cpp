@@ -14,10 +14,10 @@
 
 #include "vasculab/common/error.h"
 #include "vasculab/modeller/bundle.h"
-#include "vasculab/modeller/contour.h"
 #include "vasculab/simulator/catheter.h"
 #include "vasculab/simulator/verify_physics.h"
 #include "vasculab/simulator/verify_wall.h"
+#include "bench_scenes.h"
 #include "cli_wall.h"
 
 namespace vasculab {
@@ -190,41 +190,11 @@ void register_verify(CLI::App& app) {
 
 // ---- bench catheter ------------------------------------------------------------------------------
 
-// a tube of radius r whose axis winds in the xy-plane, y = A sin(2 pi x / lambda), from x = -5 to
-// x = length: the signed distance on a grid (mm), by projecting each voxel on the axis
-Image<float> winding_tube_sdf(double length_mm, double amplitude_mm, double wavelength_mm, double radius_mm, double spacing_mm) {
-  const double pad = radius_mm + 2.0, k = 2.0 * M_PI / wavelength_mm;
-  ImageGeometry g;
-  g.origin_mm = Vector3d(-5.0 - pad, -amplitude_mm - pad, -pad);
-  const Vector3d hi(length_mm + pad, amplitude_mm + pad, pad);
-  for (int a = 0; a < 3; ++a) g.size[a] = static_cast<int64_t>(std::ceil((hi[a] - g.origin_mm[a]) / spacing_mm)) + 1;
-  g.spacing_mm = Vector3d::Constant(spacing_mm);
-  Image<float> sdf(g, 0.0f);
-  for (int64_t i = 0; i < g.size[0]; ++i) {
-    const double x = g.origin_mm.x() + spacing_mm * double(i);
-    for (int64_t j = 0; j < g.size[1]; ++j) {
-      const double y = g.origin_mm.y() + spacing_mm * double(j);
-      // nearest axis point: Newton on t for (t - x)^2 + (A sin kt - y)^2, from t = x
-      double t = std::clamp(x, -5.0, length_mm);
-      for (int it = 0; it < 8; ++it) {
-        const double s = amplitude_mm * std::sin(k * t), ds = amplitude_mm * k * std::cos(k * t), dds = -amplitude_mm * k * k * std::sin(k * t);
-        const double f = (t - x) + (s - y) * ds, df = 1.0 + ds * ds + (s - y) * dds;
-        t = std::clamp(t - f / std::max(df, 0.1), -5.0, length_mm);
-      }
-      const double dxy = std::hypot(t - x, amplitude_mm * std::sin(k * t) - y);
-      for (int64_t kk = 0; kk < g.size[2]; ++kk) {
-        const double z = g.origin_mm.z() + spacing_mm * double(kk);
-        sdf.at(i, j, kk) = float(std::hypot(dxy, z) - radius_mm);
-      }
-    }
-  }
-  return sdf;
-}
-
 void register_bench(CLI::App& app) {
   CLI::App* bench = app.add_subcommand("bench", "Speed measurements of the real-time parts.");
   bench->require_subcommand(1);
   register_wall_bench(*bench);
+  register_coupled_bench(*bench);
   struct Args {
     int nodes = 256, steps = 2000, iterations = 4;
     int triangles = 50000;
@@ -251,57 +221,14 @@ void register_bench(CLI::App& app) {
   sub->add_flag("--coaxial", a->coaxial, "a guidewire inside a catheter, --nodes each");
   sub->add_flag("--json", a->json, "print JSON");
   sub->callback([a] {
-    // the tube: long enough for the wire, fine enough for the asked surface size
-    const double length = a->nodes + 60.0, radius = 3.0;
-    double spacing = 0.5;
-    Image<float> sdf = winding_tube_sdf(length, 6.0, 80.0, radius, spacing);
-    // the lumen's surface: the signed distance's zero level set (marching cubes on the smooth
-    // field; a binary mask's contour would be terraced by a voxel)
-    ContourOptions zero;
-    zero.iso = 0.0;
-    zero.inside_above = false;
-    SurfaceMesh surface;
-    for (;;) {
-      surface = contour_surface(sdf, zero);
-      if (static_cast<int>(surface.triangles.size()) >= a->triangles || spacing < 0.1) break;
-      spacing *= 0.8;
-      sdf = winding_tube_sdf(length, 6.0, 80.0, radius, spacing);
-    }
-    const size_t tris = surface.triangles.size();
-    // contact against that surface (exact where points are near the wall), or the SDF alone
-    const VesselModel vessel = a->sdf_only ? vessel_model_from_sdf(std::move(sdf)) : vessel_model_from_sdf(std::move(sdf), std::move(surface));
-    // a stiff guidewire (0.035 in nitinol shaft) along the axis, pushed and twisted
-    InstrumentModel model;
-    Sheath sh;
-    sh.direction = Vector3d(1, 0, 0);
-    sh.bend_towards = Vector3d(0, 1, 0);
-    RodDiscretisation d;
-    d.tip_element_mm = 1.0;
-    d.fine_length_mm = 5000.0;
-    d.proximal_element_mm = 1.0;
-    d.max_nodes = a->nodes + 8;
-    const InstrumentSpec wire = uniform_instrument(a->nodes + 200.0, 98.0, 74.0, 0.89, 2e-3, 1e-8, "hydrophilic");
-    // the coaxial pair: a 5F braided catheter (EI 269 N mm^2, lumen 0.965 mm) holding the wire
-    const InstrumentSpec catheter = uniform_instrument(a->nodes + 200.0, 269.0, 192.0, 1.667, 2.03e-3, 1e-8, "none", 0.0, 0.0, 0.965);
-    if (a->coaxial) model.rods.push_back(make_rod_model(catheter, sh, d));
-    model.rods.push_back(make_rod_model(wire, sh, d));
-    const int w = a->coaxial ? 1 : 0;
-    if (a->coaxial) run_inside(model, 1, 0);
+    size_t tris = 0;
+    const VesselModel vessel = bench_tube(a->nodes, a->triangles, a->sdf_only, tris);
+    InstrumentModel model = bench_instruments(a->nodes, a->coaxial);
     model.solver.max_newton_iterations = a->iterations;
     model.solver.force_tolerance_N = a->tolerance_N;
     model.solver.reuse_elastic_hessian = !a->fresh_hessians;
-    const double depth = a->nodes - 1.5;
-    SimState st = a->coaxial ? init_state(model, {depth - 20.0, depth}) : init_state(model, {depth});
-    std::vector<Vector3d> path;
-    const double k = 2.0 * M_PI / 80.0;
-    for (double x = 0.0; x <= length; x += 0.25) path.push_back(Vector3d(x, 6.0 * std::sin(k * x), 0.0));
-    for (int r = 0; r < static_cast<int>(model.rods.size()); ++r) place_rod_along(model, st, r, path);
     Inputs in;
-    in.instruments.resize(model.rods.size());
-    for (InstrumentInput& i : in.instruments) {
-      i.depth_mode = InstrumentInput::Mode::kVelocity;
-      i.roll_mode = InstrumentInput::Mode::kVelocity;
-    }
+    SimState st = bench_start(model, a->nodes, a->coaxial, in);
     // settle, then time: push and pull at up to 20 mm/s, roll the wire at up to 3 rad/s; the
     // catheter moves with the wire, the wire slides in it by up to 5 mm/s more
     for (int s = 0; s < 100; ++s) step(model, vessel, in, st);
@@ -310,10 +237,7 @@ void register_bench(CLI::App& app) {
     double contacts = 0.0, coaxial_contacts = 0.0, nodes = 0.0, iterations = 0.0, residual = 0.0;
     std::vector<int> by_iterations(static_cast<size_t>(a->iterations) + 1, 0);
     for (int s = 0; s < a->steps; ++s) {
-      const double push = 20.0 * std::sin(2.0 * M_PI * s / 1000.0);
-      in.instruments[w].depth_speed_mm_per_s = push + (a->coaxial ? 5.0 * std::sin(2.0 * M_PI * s / 400.0) : 0.0);
-      in.instruments[w].roll_speed_rad_per_s = 3.0 * std::sin(2.0 * M_PI * s / 700.0);
-      if (a->coaxial) in.instruments[0].depth_speed_mm_per_s = push;
+      bench_inputs(s, a->coaxial, in);
       const auto t0 = std::chrono::steady_clock::now();
       step(model, vessel, in, st);
       ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());

@@ -113,5 +113,20 @@ TEST(CliBenchWall, ReportsItsRateAndRefusesBadSizes) {
   EXPECT_NE(r.err.find("--tets"), std::string::npos) << r.err;
 }
 
+TEST(CliBenchCoupled, TimesTheCoupledAndTheRigidSceneAndRefusesBadOptions) {
+  auto r = run_vasculab("bench coupled --nodes 64 --tets 1536 --length-mm 20 --steps 40 --wall-every 2 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_GT(j["steps_per_s"].get<double>(), 0.0);
+  EXPECT_GT(j["rigid_steps_per_s"].get<double>(), 0.0);
+  EXPECT_NEAR(j["ratio_to_sofa"].get<double>(), j["steps_per_s"].get<double>() / 113.7, 1e-9);
+  EXPECT_EQ(j["wall_steps"].get<int>(), 20);  // one every 2 of the 40 steps
+  EXPECT_NEAR(j["wall_tets"].get<double>(), 1536.0, 384.0);
+  EXPECT_EQ(j["solver_failures"].get<int>(), 0);
+  r = run_vasculab("bench coupled --wall-every 0");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--wall-every"), std::string::npos) << r.err;
+}
+
 }  // namespace
 }  // namespace vasculab

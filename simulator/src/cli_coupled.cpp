@@ -66,7 +66,7 @@ Timing summarise(std::vector<double> ms) {
 void register_coupled_bench(CLI::App& bench) {
   struct Args {
     int nodes = 256, steps = 2000, tets = 10000, every = 1;
-    double length_mm = 40.0;
+    double length_mm = 40.0, tissue = 0.05, window_mm = 0.0;
     bool json = false;
   };
   auto a = std::make_shared<Args>();
@@ -74,8 +74,9 @@ void register_coupled_bench(CLI::App& bench) {
       "coupled",
       "Time the coupled scene (one core): the coaxial pair of `bench catheter --coaxial` (a 0.035\" wire inside a 5F "
       "catheter, --nodes each, pushed, pulled and rolled in the winding tube) with a deformable wall (co-rotational FEM, "
-      "E 0.7 MPa, 1 mm thick, openings held) of about --tets tetrahedra over the distal --length-mm of the tube, stepping "
-      "every --wall-every instrument steps; and the same scene with a rigid wall, in the same run. Prints step_ms_median, "
+      "E 0.7 MPa, 1 mm thick, openings held, in tissue of --tissue-N-per-mm3) of about --tets tetrahedra over the distal "
+      "--length-mm of the tube, stepping every --wall-every instrument steps (with --active-window-mm only the windows near "
+      "the contacts); and the same scene with a rigid wall, in the same run. Prints step_ms_median, "
       "step_ms_p99, steps_per_s, the rigid scene's figures and ratio_to_sofa: steps_per_s over SOFA's published 113.7 "
       "steps/s for its deformable 3-instrument scene (measured on another machine).");
   sub->add_option("--nodes", a->nodes, "nodes per instrument (1 mm apart)")->check(CLI::Range(32, 2000));
@@ -84,6 +85,12 @@ void register_coupled_bench(CLI::App& bench) {
       ->check(CLI::Range(10.0, 200.0));
   sub->add_option("--wall-every", a->every, "instrument steps per wall step (the wall at 1 kHz / K)")->check(CLI::Range(1, 20));
   sub->add_option("--steps", a->steps, "timed steps")->check(CLI::Range(10, 1000000));
+  sub->add_option("--tissue-N-per-mm3", a->tissue,
+                  "the surrounding tissue's support on the wall's outer surface, N/mm per mm^2 (a scene choice; without it a "
+                  "long tube held only at its ends bends away as a whole)")
+      ->check(CLI::Range(0.0, 1e3));
+  sub->add_option("--active-window-mm", a->window_mm, "active set: windows of this radius near the contacts step (0: all the wall)")
+      ->check(CLI::Range(0.0, 1000.0));
   sub->add_flag("--json", a->json, "print JSON");
   sub->callback([a] {
     size_t tris = 0;
@@ -96,6 +103,8 @@ void register_coupled_bench(CLI::App& bench) {
     const double x_end = std::min(st.rods[bench_wire(true)].tip_mm.x() + 10.0, a->nodes + 55.0);
     WallModelOptions wo;
     wo.dt_s = a->every * model.solver.dt_s;
+    wo.tissue_support_N_per_mm3 = a->tissue;
+    wo.active_window_radius_mm = a->window_mm;
     const WallModel wall = make_wall_model(winding_wall(x_end - a->length_mm, a->length_mm, a->tets), wo);
     WallContactOptions co;
     co.instrument_steps_per_wall_step = a->every;
@@ -114,7 +123,7 @@ void register_coupled_bench(CLI::App& bench) {
       rigid_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
     }
     st = start;
-    double contacts = 0.0, largest_displacement = 0.0, largest_pressure = 0.0;
+    double contacts = 0.0, largest_displacement = 0.0, largest_pressure = 0.0, active_nodes = 0.0;
     int64_t wall_steps = 0;
     for (int s = 0; s < a->steps; ++s) {
       bench_inputs(s, true, in);
@@ -126,6 +135,7 @@ void register_coupled_bench(CLI::App& bench) {
       wall_steps += ws.wall.stats.steps - before;
       largest_displacement = std::max(largest_displacement, ws.wall.stats.max_displacement_mm);
       largest_pressure = std::max(largest_pressure, ws.wall.stats.max_contact_pressure_N_per_mm2);
+      active_nodes += ws.wall.stats.active_nodes;
     }
     const Timing r = summarise(rigid_ms), c = summarise(coupled_ms);
     json j = {{"step_ms_median", c.median},
@@ -140,6 +150,10 @@ void register_coupled_bench(CLI::App& bench) {
               {"real_time_at_1kHz", c.mean < 1.0},
               {"wall_tets", wall.tets.size()},
               {"wall_nodes", wall.nodes()},
+              {"wall_ms_per_wall_step", wall_steps > 0 ? (c.mean - r.mean) * a->steps / wall_steps : 0.0},
+              {"tissue_N_per_mm3", a->tissue},
+              {"active_window_mm", a->window_mm},
+              {"wall_active_nodes_per_step", active_nodes / a->steps},
               {"wall_steps", wall_steps},
               {"wall_contacts_per_step", contacts / a->steps},
               {"max_wall_displacement_mm", largest_displacement},

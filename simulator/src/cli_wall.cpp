@@ -44,7 +44,7 @@ void register_wall_bench(CLI::App& bench) {
   struct Args {
     int tets = 10000, steps = 500;
     std::string model = "fem", preconditioner = "rest-cholesky";
-    double tissue = 0.0, cg_tolerance = WallModelOptions{}.cg_tolerance, dt_s = WallModelOptions{}.dt_s;
+    double tissue = 0.0, window_mm = 0.0, cg_tolerance = WallModelOptions{}.cg_tolerance, dt_s = WallModelOptions{}.dt_s;
     int cg_max = WallModelOptions{}.cg_max_iterations;
     bool json = false;
   };
@@ -54,7 +54,8 @@ void register_wall_bench(CLI::App& bench) {
       "Time the deformable wall's step (one core, 1 ms implicit Euler steps, arterial defaults: E 0.7 MPa, nu 0.45) on a tube "
       "wall (inner radius 3 mm, 1 mm thick, 2 x 32 cells around, 0.7 mm cells along it, 6 tetrahedra a cell) of about --tets "
       "tetrahedra, both openings fixed, three seeded 50 mN contact loads moving over the lumen. Prints rate_hz, step_ms_median, "
-      "step_ms_p99, tets, nodes and cg_iterations_per_step.");
+      "step_ms_p99, tets, nodes and cg_iterations_per_step; with --active-window-mm only the windows near the loads step "
+      "(active_nodes_per_step, active_windows_per_step).");
   sub->add_option("--tets", a->tets, "tetrahedra, about (a multiple of 384)")->check(CLI::Range(384, 2000000));
   sub->add_option("--steps", a->steps, "timed steps")->check(CLI::Range(10, 1000000));
   sub->add_option("--model", a->model, "fem (co-rotational FEM) or mass-spring")->check(CLI::IsMember({"fem", "mass-spring"}));
@@ -65,6 +66,9 @@ void register_wall_bench(CLI::App& bench) {
   sub->add_option("--cg-tolerance", a->cg_tolerance, "CG's relative residual tolerance")->check(CLI::Range(1e-14, 0.5));
   sub->add_option("--cg-max", a->cg_max, "CG iterations per step at most")->check(CLI::Range(1, 100000));
   sub->add_option("--dt-s", a->dt_s, "step length, s")->check(CLI::Range(1e-6, 0.1));
+  sub->add_option("--active-window-mm", a->window_mm,
+                  "active set: windows of this radius around the loads step, the rest of the wall stays at rest (0: all of it)")
+      ->check(CLI::Range(0.0, 1000.0));
   sub->add_flag("--json", a->json, "print JSON");
   sub->callback([a] {
     TubeMeshSpec spec;
@@ -81,6 +85,7 @@ void register_wall_bench(CLI::App& bench) {
     o.cg_max_iterations = a->cg_max;
     o.dt_s = a->dt_s;
     o.preconditioner = a->preconditioner == "block-jacobi" ? WallPreconditioner::kBlockJacobi : WallPreconditioner::kRestCholesky;
+    o.active_window_radius_mm = a->window_mm;
     const WallModel m = make_wall_model(make_tube_tet_mesh(spec), o);
     WallState s = init_wall_state(m);
     std::vector<Vector3d> centroids;
@@ -115,7 +120,7 @@ void register_wall_bench(CLI::App& bench) {
     std::vector<double> ms;
     ms.reserve(static_cast<size_t>(a->steps));
     const long long cg0 = s.stats.cg_iterations_total, unconverged0 = s.stats.cg_unconverged_steps;
-    double max_disp = 0.0;
+    double max_disp = 0.0, active_nodes = 0.0, active_windows = 0.0;
     for (int k = 0; k < a->steps; ++k) {
       place(warmup + k);
       const auto t0 = std::chrono::steady_clock::now();
@@ -123,6 +128,8 @@ void register_wall_bench(CLI::App& bench) {
       step_wall(m, s);
       ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       max_disp = std::max(max_disp, s.stats.max_displacement_mm);
+      active_nodes += s.stats.active_nodes;
+      active_windows += s.stats.active_windows;
     }
     std::sort(ms.begin(), ms.end());
     const double median = ms[ms.size() / 2];
@@ -140,6 +147,10 @@ void register_wall_bench(CLI::App& bench) {
               {"inverted_element_steps", s.stats.inverted_element_steps},
               {"max_displacement_mm", max_disp},
               {"dt_s", m.dt_s},
+              {"active_window_mm", a->window_mm},
+              {"windows", m.windows.size()},
+              {"active_nodes_per_step", active_nodes / a->steps},
+              {"active_windows_per_step", active_windows / a->steps},
               {"steps", a->steps}};
     if (a->json)
       std::cout << j.dump(2) << "\n";

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <map>
 #include <set>
 #include <sstream>
@@ -61,6 +62,16 @@ void check_options(const WallModelOptions& o) {
     throw InputError("tissue_support_N_per_mm3", "is " + num(o.tissue_support_N_per_mm3) + "; accepted: a finite stiffness >= 0 N/mm^3");
   if (!(std::isfinite(o.opening_anchor_N_per_mm3) && o.opening_anchor_N_per_mm3 >= 0.0))
     throw InputError("opening_anchor_N_per_mm3", "is " + num(o.opening_anchor_N_per_mm3) + "; accepted: a finite stiffness >= 0 N/mm^3");
+  if (!(std::isfinite(o.active_window_radius_mm) && o.active_window_radius_mm >= 0.0))
+    throw InputError("active_window_radius_mm", "is " + num(o.active_window_radius_mm) + "; accepted: 0 (no active set) or a radius > 0 mm");
+  if (o.active_window_radius_mm > 0.0 && o.kind != WallModelKind::kFem)
+    throw InputError("active_window_radius_mm", "is " + num(o.active_window_radius_mm) + " with the mass-spring model; accepted: 0 (the active set needs FEM)");
+  if (o.active_window_radius_mm > 0.0 && o.preconditioner != WallPreconditioner::kRestCholesky)
+    throw InputError("active_window_radius_mm", "is " + num(o.active_window_radius_mm) + " with block-Jacobi; accepted: 0 (the active set needs kRestCholesky)");
+  if (!(std::isfinite(o.active_hold_s) && o.active_hold_s >= 0.0))
+    throw InputError("active_hold_s", "is " + num(o.active_hold_s) + "; accepted: a time >= 0 s");
+  if (!(std::isfinite(o.active_release_mm) && o.active_release_mm > 0.0))
+    throw InputError("active_release_mm", "is " + num(o.active_release_mm) + "; accepted: a distance > 0 mm");
 }
 
 double triangle_area(const Vector3d& a, const Vector3d& b, const Vector3d& c) { return 0.5 * (b - a).cross(c - a).norm(); }
@@ -157,6 +168,8 @@ void copy_solver_options(WallModel& m, const WallModelOptions& o) {
   m.polar_iterations = o.polar_iterations;
   m.preconditioner = o.preconditioner;
   m.thresholds = o.thresholds;
+  m.active_hold_s = o.active_hold_s;
+  m.active_release_mm = o.active_release_mm;
 }
 
 uint64_t edge_key(int32_t a, int32_t b) {
@@ -230,6 +243,7 @@ struct Assembly {
   int polar_iterations = 3;
   double polar_tolerance = 1e-12;
   bool exact_rotations = false;  // SVD first (set_wall_positions, wall_forces, the static solve)
+  bool partial = false;          // the state's active lists only (the step of an active-set model)
 };
 
 // rhs = (dynamic ? h : 1) * (f_elastic + f_anchor [+ f_ext]) at x + c v, minus h alpha M v (dynamic);
@@ -237,12 +251,25 @@ struct Assembly {
 int assemble(const WallModel& m, WallState& s, const Assembly& a) {
   const double h = m.dt_s;
   const int n = m.nodes();
-  std::fill(s.rhs.begin(), s.rhs.end(), 0.0);
-  if (a.matrix) std::fill(s.lhs.begin(), s.lhs.end(), 0.0);
+  if (!(a.partial && m.active_set())) {
+    std::fill(s.rhs.begin(), s.rhs.end(), 0.0);
+    if (a.matrix) std::fill(s.lhs.begin(), s.lhs.end(), 0.0);
+  }
   const double scale = a.dynamic ? h : 1.0;
   int inverted = 0;
   const Matrix3d I = Matrix3d::Identity();
-  for (size_t t = 0; t < m.tets.size(); ++t) {
+  const bool partial = a.partial && m.active_set();
+  if (partial) {
+    // the rows the active elements add to (the whole vectors were cleared above only without an active set)
+    for (int32_t i : s.touched_nodes) {
+      for (int d = 0; d < 3; ++d) s.rhs[3 * static_cast<size_t>(i) + d] = 0.0;
+      if (a.matrix)
+        std::fill(s.lhs.begin() + 9 * static_cast<size_t>(m.row_start[i]), s.lhs.begin() + 9 * static_cast<size_t>(m.row_start[i + 1]), 0.0);
+    }
+  }
+  const size_t tet_count = partial ? s.active_tets.size() : m.tets.size();
+  for (size_t k = 0; k < tet_count; ++k) {
+    const size_t t = partial ? static_cast<size_t>(s.active_tets[k]) : k;
     const auto& nd = m.tets[t];
     const auto& g = m.tet_gradient_per_mm[t];
     const Matrix3d F = deformation_gradient(m, s.x_mm, t);
@@ -319,7 +346,9 @@ int assemble(const WallModel& m, WallState& s, const Assembly& a) {
         s.lhs[9 * static_cast<size_t>(bl[3]) + 3 * r + c] += v;
       }
   }
-  for (int i = 0; i < n; ++i) {
+  const int node_count = partial ? static_cast<int>(s.active_nodes.size()) : n;
+  for (int q = 0; q < node_count; ++q) {
+    const int i = partial ? s.active_nodes[q] : q;
     double* rhs = &s.rhs[3 * static_cast<size_t>(i)];
     const double k = m.anchor_N_per_mm[i];
     if (k > 0.0) {
@@ -354,16 +383,31 @@ int assemble(const WallModel& m, WallState& s, const Assembly& a) {
 
 // ---- the block-Jacobi preconditioned conjugate gradient ---------------------------------------
 
-void mask(const WallModel& m, std::vector<double>& v) {
-  for (int i = 0; i < m.nodes(); ++i)
+// the unknowns a solve works on: every node, or (the step of an active-set model) the active ones;
+// vectors stay zero on the others
+struct Span {
+  const int32_t* nodes = nullptr;  // null: all
+  int count = 0;
+  int operator[](int k) const { return nodes ? nodes[k] : k; }
+};
+Span all_nodes(const WallModel& m) { return Span{nullptr, m.nodes()}; }
+Span step_nodes(const WallModel& m, const WallState& s) {
+  return m.active_set() ? Span{s.active_nodes.data(), static_cast<int>(s.active_nodes.size())} : all_nodes(m);
+}
+
+void mask(const WallModel& m, const Span& sp, std::vector<double>& v) {
+  for (int k = 0; k < sp.count; ++k) {
+    const int i = sp[k];
     if (m.fixed_axes[i])
       for (int d = 0; d < 3; ++d)
         if (m.fixed_axes[i] & (1u << d)) v[3 * static_cast<size_t>(i) + d] = 0.0;
+  }
 }
+void mask(const WallModel& m, std::vector<double>& v) { mask(m, all_nodes(m), v); }
 
-void multiply(const WallModel& m, const std::vector<double>& A, const std::vector<double>& x, std::vector<double>& y) {
-  const int n = m.nodes();
-  for (int i = 0; i < n; ++i) {
+void multiply(const WallModel& m, const Span& sp, const std::vector<double>& A, const std::vector<double>& x, std::vector<double>& y) {
+  for (int k = 0; k < sp.count; ++k) {
+    const int i = sp[k];
     double y0 = 0.0, y1 = 0.0, y2 = 0.0;
     for (int32_t b = m.row_start[i]; b < m.row_start[i + 1]; ++b) {
       const double* blk = &A[9 * static_cast<size_t>(b)];
@@ -376,11 +420,12 @@ void multiply(const WallModel& m, const std::vector<double>& A, const std::vecto
     y[3 * static_cast<size_t>(i) + 1] = y1;
     y[3 * static_cast<size_t>(i) + 2] = y2;
   }
-  mask(m, y);
+  mask(m, sp, y);
 }
 
-void build_preconditioner(const WallModel& m, WallState& s) {
-  for (int i = 0; i < m.nodes(); ++i) {
+void build_preconditioner(const WallModel& m, const Span& sp, WallState& s) {
+  for (int k = 0; k < sp.count; ++k) {
+    const int i = sp[k];
     Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> D(&s.lhs[9 * static_cast<size_t>(m.diag_block[i])]);
     Matrix3d Dm = D;
     for (int d = 0; d < 3; ++d)
@@ -401,16 +446,13 @@ void build_preconditioner(const WallModel& m, WallState& s) {
   }
 }
 
-// z = (P^T L^-T L^-1 P) r with the rest factor (3x3 node blocks); s.chol_work is the permuted scratch
-void cholesky_solve(const WallModel& m, WallState& s, const std::vector<double>& r, std::vector<double>& z) {
-  double* y = s.chol_work.data();
-  const size_t n3 = s.chol_work.size();
-  const int n = static_cast<int>(n3 / 3);
-  const int32_t* row = m.chol_row.data();
-  const float* val = m.chol_value.data();
-  for (size_t i = 0; i < n3; ++i) y[m.chol_perm[i]] = r[i];
+// y = L^-T L^-1 y in place, y in the factor's (permuted, local) order
+void block_solve(const WallBlockFactor& f, double* y) {
+  const int n = f.size();
+  const int32_t* row = f.row.data();
+  const float* val = f.value.data();
   for (int J = 0; J < n; ++J) {
-    const double* D = &m.chol_diag[9 * static_cast<size_t>(J)];
+    const double* D = &f.diag[9 * static_cast<size_t>(J)];
     double* yJ = y + 3 * J;
     const double y0 = yJ[0] / D[0];
     const double y1 = (yJ[1] - D[3] * y0) / D[4];
@@ -418,7 +460,7 @@ void cholesky_solve(const WallModel& m, WallState& s, const std::vector<double>&
     yJ[0] = y0;
     yJ[1] = y1;
     yJ[2] = y2;
-    for (int32_t k = m.chol_col_start[J]; k < m.chol_col_start[J + 1]; ++k) {
+    for (int32_t k = f.col_start[J]; k < f.col_start[J + 1]; ++k) {
       const float* B = val + 9 * static_cast<size_t>(k);
       double* yI = y + 3 * row[k];
       yI[0] -= B[0] * y0 + B[1] * y1 + B[2] * y2;
@@ -429,14 +471,14 @@ void cholesky_solve(const WallModel& m, WallState& s, const std::vector<double>&
   for (int J = n; J-- > 0;) {
     double* yJ = y + 3 * J;
     double t0 = yJ[0], t1 = yJ[1], t2 = yJ[2];
-    for (int32_t k = m.chol_col_start[J]; k < m.chol_col_start[J + 1]; ++k) {
+    for (int32_t k = f.col_start[J]; k < f.col_start[J + 1]; ++k) {
       const float* B = val + 9 * static_cast<size_t>(k);
       const double* yI = y + 3 * row[k];
       t0 -= B[0] * yI[0] + B[3] * yI[1] + B[6] * yI[2];
       t1 -= B[1] * yI[0] + B[4] * yI[1] + B[7] * yI[2];
       t2 -= B[2] * yI[0] + B[5] * yI[1] + B[8] * yI[2];
     }
-    const double* D = &m.chol_diag[9 * static_cast<size_t>(J)];
+    const double* D = &f.diag[9 * static_cast<size_t>(J)];
     const double x2 = t2 / D[8];
     const double x1 = (t1 - D[7] * x2) / D[4];
     const double x0 = (t0 - D[3] * x1 - D[6] * x2) / D[0];
@@ -444,16 +486,35 @@ void cholesky_solve(const WallModel& m, WallState& s, const std::vector<double>&
     yJ[1] = x1;
     yJ[2] = x2;
   }
-  for (size_t i = 0; i < n3; ++i) z[i] = y[m.chol_perm[i]];
 }
 
-void precondition(const WallModel& m, WallState& s, const std::vector<double>& r, std::vector<double>& z, bool factor) {
+// z += R^T (factor solve) R r over the factor's nodes; s.chol_work is the permuted scratch
+void factor_apply(const WallBlockFactor& f, WallState& s, const std::vector<double>& r, std::vector<double>& z) {
+  double* y = s.chol_work.data();
+  const int n = f.size();
+  for (int l = 0; l < n; ++l)
+    for (int d = 0; d < 3; ++d) y[f.perm[3 * l + d]] = r[3 * static_cast<size_t>(f.nodes[l]) + d];
+  block_solve(f, y);
+  for (int l = 0; l < n; ++l)
+    for (int d = 0; d < 3; ++d) z[3 * static_cast<size_t>(f.nodes[l]) + d] += y[f.perm[3 * l + d]];
+}
+
+void precondition(const WallModel& m, const Span& sp, WallState& s, const std::vector<double>& r, std::vector<double>& z, bool factor) {
   if (factor) {
-    cholesky_solve(m, s, r, z);
-    mask(m, z);
+    for (int k = 0; k < sp.count; ++k)
+      for (int d = 0; d < 3; ++d) z[3 * static_cast<size_t>(sp[k]) + d] = 0.0;
+    if (m.active_set()) {
+      // additive Schwarz: the active windows' local solves added up
+      for (size_t w = 0; w < m.windows.size(); ++w)
+        if (s.window_active[w]) factor_apply(m.windows[w], s, r, z);
+    } else {
+      factor_apply(m.rest_factor, s, r, z);
+    }
+    mask(m, sp, z);
     return;
   }
-  for (int i = 0; i < m.nodes(); ++i) {
+  for (int k = 0; k < sp.count; ++k) {
+    const int i = sp[k];
     const double* P = &s.precond[9 * static_cast<size_t>(i)];
     const double* ri = &r[3 * static_cast<size_t>(i)];
     double* zi = &z[3 * static_cast<size_t>(i)];
@@ -461,70 +522,96 @@ void precondition(const WallModel& m, WallState& s, const std::vector<double>& r
     zi[1] = P[3] * ri[0] + P[4] * ri[1] + P[5] * ri[2];
     zi[2] = P[6] * ri[0] + P[7] * ri[1] + P[8] * ri[2];
   }
-  mask(m, z);
+  mask(m, sp, z);
 }
 
+double dot(const Span& sp, const std::vector<double>& a, const std::vector<double>& b) {
+  double s = 0.0;
+  for (int k = 0; k < sp.count; ++k) {
+    const size_t i = 3 * static_cast<size_t>(sp[k]);
+    s += a[i] * b[i] + a[i + 1] * b[i + 1] + a[i + 2] * b[i + 2];
+  }
+  return s;
+}
 double dot(const std::vector<double>& a, const std::vector<double>& b) {
   double s = 0.0;
   for (size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
   return s;
 }
 
-// solves lhs dv = rhs from the warm start in s.dv; returns the iterations, the relative residual
-// in `relative`, `converged` when it reached the tolerance
-int conjugate_gradient(const WallModel& m, WallState& s, double tolerance, int max_iterations, double& relative, bool& converged,
-                       bool factor) {
-  mask(m, s.rhs);
-  mask(m, s.dv);
-  if (!factor) build_preconditioner(m, s);
-  const double bnorm = std::sqrt(dot(s.rhs, s.rhs));
+// solves lhs dv = rhs over the span's unknowns from the warm start in s.dv; returns the
+// iterations, the relative residual in `relative`, `converged` when it reached the tolerance
+int conjugate_gradient(const WallModel& m, const Span& sp, WallState& s, double tolerance, int max_iterations, double& relative,
+                       bool& converged, bool factor) {
+  mask(m, sp, s.rhs);
+  mask(m, sp, s.dv);
+  if (!factor) build_preconditioner(m, sp, s);
+  const double bnorm = std::sqrt(dot(sp, s.rhs, s.rhs));
   converged = true;
   relative = 0.0;
   if (!(bnorm > 0.0)) {
-    std::fill(s.dv.begin(), s.dv.end(), 0.0);
+    for (int k = 0; k < sp.count; ++k)
+      for (int d = 0; d < 3; ++d) s.dv[3 * static_cast<size_t>(sp[k]) + d] = 0.0;
     return 0;
   }
-  multiply(m, s.lhs, s.dv, s.q);
-  for (size_t i = 0; i < s.r.size(); ++i) s.r[i] = s.rhs[i] - s.q[i];
-  precondition(m, s, s.r, s.z, factor);
-  s.p = s.z;  // same size: no allocation
-  double rz = dot(s.r, s.z);
+  multiply(m, sp, s.lhs, s.dv, s.q);
+  for (int k = 0; k < sp.count; ++k)
+    for (int d = 0; d < 3; ++d) {
+      const size_t i = 3 * static_cast<size_t>(sp[k]) + d;
+      s.r[i] = s.rhs[i] - s.q[i];
+    }
+  precondition(m, sp, s, s.r, s.z, factor);
+  for (int k = 0; k < sp.count; ++k)
+    for (int d = 0; d < 3; ++d) s.p[3 * static_cast<size_t>(sp[k]) + d] = s.z[3 * static_cast<size_t>(sp[k]) + d];
+  double rz = dot(sp, s.r, s.z);
   int it = 0;
   for (;; ++it) {
-    relative = std::sqrt(dot(s.r, s.r)) / bnorm;
+    relative = std::sqrt(dot(sp, s.r, s.r)) / bnorm;
     if (relative <= tolerance) break;
     if (it >= max_iterations) {
       converged = false;
       break;
     }
-    multiply(m, s.lhs, s.p, s.q);
-    const double pq = dot(s.p, s.q);
+    multiply(m, sp, s.lhs, s.p, s.q);
+    const double pq = dot(sp, s.p, s.q);
     if (!(pq > 0.0)) {
       converged = false;
       break;
     }
     const double alpha = rz / pq;
-    for (size_t i = 0; i < s.r.size(); ++i) {
-      s.dv[i] += alpha * s.p[i];
-      s.r[i] -= alpha * s.q[i];
-    }
-    precondition(m, s, s.r, s.z, factor);
-    const double rz1 = dot(s.r, s.z);
+    for (int k = 0; k < sp.count; ++k)
+      for (int d = 0; d < 3; ++d) {
+        const size_t i = 3 * static_cast<size_t>(sp[k]) + d;
+        s.dv[i] += alpha * s.p[i];
+        s.r[i] -= alpha * s.q[i];
+      }
+    precondition(m, sp, s, s.r, s.z, factor);
+    const double rz1 = dot(sp, s.r, s.z);
     const double beta = rz1 / rz;
     rz = rz1;
-    for (size_t i = 0; i < s.p.size(); ++i) s.p[i] = s.z[i] + beta * s.p[i];
+    for (int k = 0; k < sp.count; ++k)
+      for (int d = 0; d < 3; ++d) {
+        const size_t i = 3 * static_cast<size_t>(sp[k]) + d;
+        s.p[i] = s.z[i] + beta * s.p[i];
+      }
   }
   return it;
 }
 
-void update_outputs(const WallModel& m, WallState& s) {
+// the largest displacement, pressure and stress (over the active set: the rest of the wall is at
+// rest, unstressed and untouched) and the events of their upward crossings
+void update_outputs(const WallModel& m, const Span& sp, WallState& s) {
   const WallStats before = s.stats;
   double dmax = 0.0, pmax = 0.0, vmax = 0.0;
-  for (int i = 0; i < m.nodes(); ++i) {
+  for (int k = 0; k < sp.count; ++k) {
+    const int i = sp[k];
     dmax = std::max(dmax, (s.x_mm[i] - m.rest_mm[i]).squaredNorm());
     pmax = std::max(pmax, s.contact_pressure_N_per_mm2[i]);
   }
-  for (double v : s.von_mises_N_per_mm2) vmax = std::max(vmax, v);
+  if (m.active_set())
+    for (int32_t t : s.active_tets) vmax = std::max(vmax, s.von_mises_N_per_mm2[t]);
+  else
+    for (double v : s.von_mises_N_per_mm2) vmax = std::max(vmax, v);
   s.stats.max_displacement_mm = std::sqrt(dmax);
   s.stats.max_contact_pressure_N_per_mm2 = pmax;
   s.stats.max_von_mises_N_per_mm2 = vmax;
@@ -546,14 +633,14 @@ void converge_rotations(const WallModel& m, WallState& s) {
 
 namespace {
 
-// the fill-reducing order of the nodes (AMD on the node graph, so that the factor keeps whole 3x3
-// blocks): perm[node] = its position in the factor
-std::vector<int32_t> node_order(const WallModel& m) {
-  const int n = m.nodes();
+// the fill-reducing order of the local nodes (AMD on their graph, so that the factor keeps whole
+// 3x3 blocks): perm[local node] = its position in the factor. `local` maps model nodes to local ones (-1: outside)
+std::vector<int32_t> node_order(const WallModel& m, const std::vector<int32_t>& nodes, const std::vector<int32_t>& local) {
+  const int n = static_cast<int>(nodes.size());
   std::vector<Eigen::Triplet<double>> e;
-  e.reserve(m.block_col.size());
-  for (int i = 0; i < n; ++i)
-    for (int32_t b = m.row_start[i]; b < m.row_start[i + 1]; ++b) e.emplace_back(i, m.block_col[b], 1.0);
+  for (int l = 0; l < n; ++l)
+    for (int32_t b = m.row_start[nodes[l]]; b < m.row_start[nodes[l] + 1]; ++b)
+      if (local[m.block_col[b]] >= 0) e.emplace_back(l, local[m.block_col[b]], 1.0);
   Eigen::SparseMatrix<double> G(n, n);
   G.setFromTriplets(e.begin(), e.end());
   Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> inverse;
@@ -563,84 +650,159 @@ std::vector<int32_t> node_order(const WallModel& m) {
   return perm;
 }
 
-// the Cholesky factor of the step's matrix at rest (kRestCholesky); falls back to block Jacobi
-// when the factorisation fails (it cannot for a positive mass)
-void factor_rest_matrix(WallModel& m) {
-  if (m.preconditioner != WallPreconditioner::kRestCholesky) return;
-  WallState s = init_wall_state(m);
-  Assembly a;
-  assemble(m, s, a);
-  const int n3 = 3 * m.nodes();
+// the Cholesky factor of the rest step matrix (values `lhs`, the model's block pattern) restricted
+// to `nodes` (the others held: their couplings dropped); held unknowns as identity rows. False
+// when the factorisation fails (it cannot for a positive mass).
+bool factor_nodes(const WallModel& m, const std::vector<double>& lhs, const std::vector<int32_t>& nodes, std::vector<int32_t>& local,
+                  WallBlockFactor& f) {
+  const int n = static_cast<int>(nodes.size()), n3 = 3 * n;
+  for (int l = 0; l < n; ++l) local[nodes[l]] = l;
   std::vector<Eigen::Triplet<double>> entries;
-  entries.reserve(s.lhs.size());
-  for (int i = 0; i < m.nodes(); ++i)
+  for (int l = 0; l < n; ++l) {
+    const int i = nodes[l];
     for (int32_t b = m.row_start[i]; b < m.row_start[i + 1]; ++b) {
-      const int j = m.block_col[b];
+      const int j = m.block_col[b], lj = local[j];
+      if (lj < 0) continue;
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) {
-          const int row = 3 * i + r, col = 3 * j + c;
+          const int row = 3 * l + r, col = 3 * lj + c;
           if (row < col) continue;  // the lower triangle
           const bool held = (m.fixed_axes[i] & (1u << r)) || (m.fixed_axes[j] & (1u << c));
-          const double v = held ? (row == col ? 1.0 : 0.0) : s.lhs[9 * static_cast<size_t>(b) + 3 * r + c];
+          const double v = held ? (row == col ? 1.0 : 0.0) : lhs[9 * static_cast<size_t>(b) + 3 * r + c];
           if (v != 0.0) entries.emplace_back(row, col, v);
         }
     }
+  }
   Eigen::SparseMatrix<double> A0(n3, n3);
   A0.setFromTriplets(entries.begin(), entries.end());
   // the fill-reducing order, by nodes (3x3 blocks stay whole)
-  const std::vector<int32_t> node_perm = node_order(m);
+  const std::vector<int32_t> node_perm = node_order(m, nodes, local);
+  for (int l = 0; l < n; ++l) local[nodes[l]] = -1;
   Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> P(n3);
-  for (int i = 0; i < m.nodes(); ++i)
-    for (int d = 0; d < 3; ++d) P.indices()[3 * i + d] = 3 * node_perm[i] + d;
+  for (int l = 0; l < n; ++l)
+    for (int d = 0; d < 3; ++d) P.indices()[3 * l + d] = 3 * node_perm[l] + d;
   Eigen::SparseMatrix<double> A(n3, n3);
   A.selfadjointView<Eigen::Lower>() = A0.selfadjointView<Eigen::Lower>().twistedBy(P);
   Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::NaturalOrdering<int>> llt(A);
-  if (llt.info() != Eigen::Success) {
-    m.preconditioner = WallPreconditioner::kBlockJacobi;
-    return;
-  }
+  if (llt.info() != Eigen::Success) return false;
   const Eigen::SparseMatrix<double>& L = llt.matrixL().nestedExpression();
-  m.chol_perm.resize(static_cast<size_t>(n3));
-  for (int i = 0; i < n3; ++i) m.chol_perm[i] = P.indices()[i];
+  f = WallBlockFactor{};
+  f.nodes = nodes;
+  f.perm.resize(static_cast<size_t>(n3));
+  for (int i = 0; i < n3; ++i) f.perm[i] = P.indices()[i];
   // node blocks: column J's diagonal 3x3 (lower triangle) and its dense 3x3 blocks below
-  const int n = m.nodes();
-  m.chol_diag.assign(9 * static_cast<size_t>(n), 0.0);
-  m.chol_col_start.assign(static_cast<size_t>(n) + 1, 0);
+  f.diag.assign(9 * static_cast<size_t>(n), 0.0);
+  f.col_start.assign(static_cast<size_t>(n) + 1, 0);
   std::vector<int32_t> slot(static_cast<size_t>(n), -1);
   for (int J = 0; J < n; ++J) {
-    const size_t first = m.chol_row.size();
+    const size_t first = f.row.size();
     for (int c = 0; c < 3; ++c)
       for (Eigen::SparseMatrix<double>::InnerIterator it(L, 3 * J + c); it; ++it) {
         const int I = static_cast<int>(it.row()) / 3, r = static_cast<int>(it.row()) % 3;
         VASCULAB_DEMAND(it.row() >= 3 * J + c, "the Cholesky factor is not lower triangular");
         if (I == J) {
-          m.chol_diag[9 * static_cast<size_t>(J) + 3 * r + c] = it.value();
+          f.diag[9 * static_cast<size_t>(J) + 3 * r + c] = it.value();
           continue;
         }
         if (slot[I] < 0) {
-          slot[I] = static_cast<int32_t>(m.chol_row.size());
-          m.chol_row.push_back(I);
-          m.chol_value.resize(m.chol_value.size() + 9, 0.0f);
+          slot[I] = static_cast<int32_t>(f.row.size());
+          f.row.push_back(I);
+          f.value.resize(f.value.size() + 9, 0.0f);
         }
-        m.chol_value[9 * static_cast<size_t>(slot[I]) + 3 * r + c] = static_cast<float>(it.value());
+        f.value[9 * static_cast<size_t>(slot[I]) + 3 * r + c] = static_cast<float>(it.value());
       }
     // rows ascending (memory order of y)
     std::vector<std::pair<int32_t, std::array<float, 9>>> blocks;
-    for (size_t k = first; k < m.chol_row.size(); ++k) {
+    for (size_t k = first; k < f.row.size(); ++k) {
       std::array<float, 9> v;
-      std::copy(m.chol_value.begin() + 9 * k, m.chol_value.begin() + 9 * k + 9, v.begin());
-      blocks.emplace_back(m.chol_row[k], v);
-      slot[m.chol_row[k]] = -1;
+      std::copy(f.value.begin() + 9 * k, f.value.begin() + 9 * k + 9, v.begin());
+      blocks.emplace_back(f.row[k], v);
+      slot[f.row[k]] = -1;
     }
     std::sort(blocks.begin(), blocks.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
     for (size_t k = 0; k < blocks.size(); ++k) {
-      m.chol_row[first + k] = blocks[k].first;
-      std::copy(blocks[k].second.begin(), blocks[k].second.end(), m.chol_value.begin() + 9 * (first + k));
+      f.row[first + k] = blocks[k].first;
+      std::copy(blocks[k].second.begin(), blocks[k].second.end(), f.value.begin() + 9 * (first + k));
     }
-    m.chol_col_start[J + 1] = static_cast<int32_t>(m.chol_row.size());
+    f.col_start[J + 1] = static_cast<int32_t>(f.row.size());
     for (int d = 0; d < 3; ++d)
-      VASCULAB_DEMAND(m.chol_diag[9 * static_cast<size_t>(J) + 4 * d] > 0.0, "the Cholesky factor has a non-positive diagonal");
+      VASCULAB_DEMAND(f.diag[9 * static_cast<size_t>(J) + 4 * d] > 0.0, "the Cholesky factor has a non-positive diagonal");
   }
+  return true;
+}
+
+// the active set's windows: centres by farthest-point sampling until every node lies within 0.7
+// of the radius of one (from the node nearest the nodes' centroid), each window the nodes within
+// the radius of its centre; node_core gives each node the window of the nearest centre
+void build_windows(WallModel& m, double radius_mm, const std::vector<double>& lhs) {
+  const int n = m.nodes();
+  const double core = 0.7 * radius_mm;
+  Vector3d centroid = Vector3d::Zero();
+  for (const Vector3d& p : m.rest_mm) centroid += p / n;
+  int next = 0;
+  for (int i = 1; i < n; ++i)
+    if ((m.rest_mm[i] - centroid).squaredNorm() < (m.rest_mm[next] - centroid).squaredNorm()) next = i;
+  std::vector<double> dist(static_cast<size_t>(n), std::numeric_limits<double>::infinity());
+  std::vector<int32_t> centres;
+  for (;;) {
+    centres.push_back(next);
+    for (int i = 0; i < n; ++i) dist[i] = std::min(dist[i], (m.rest_mm[i] - m.rest_mm[next]).norm());
+    next = static_cast<int>(std::max_element(dist.begin(), dist.end()) - dist.begin());
+    if (dist[next] <= core) break;
+  }
+  std::vector<int32_t> local(static_cast<size_t>(n), -1);
+  std::vector<std::vector<int32_t>> core_of(static_cast<size_t>(n));
+  m.windows.resize(centres.size());
+  for (size_t w = 0; w < centres.size(); ++w) {
+    std::vector<int32_t> nodes;
+    const Vector3d c = m.rest_mm[centres[w]];
+    for (int i = 0; i < n; ++i) {
+      const double d = (m.rest_mm[i] - c).norm();
+      if (d <= radius_mm) nodes.push_back(i);
+    }
+    if (!factor_nodes(m, lhs, nodes, local, m.windows[w]))
+      throw InputError("active_window_radius_mm", "window " + std::to_string(w) + " of radius " + num(radius_mm) +
+                                                      " mm could not be factorised; accepted: a wall with positive masses");
+  }
+  // each node's window: the one with the nearest centre (within 0.7 of a radius, so the node lies
+  // at least 0.3 of a radius inside it)
+  for (int i = 0; i < n; ++i) {
+    size_t best = 0;
+    for (size_t w = 1; w < centres.size(); ++w)
+      if ((m.rest_mm[i] - m.rest_mm[centres[w]]).squaredNorm() < (m.rest_mm[i] - m.rest_mm[centres[best]]).squaredNorm()) best = w;
+    core_of[i].push_back(static_cast<int32_t>(best));
+  }
+  m.node_core_start.assign(1, 0);
+  m.node_core.clear();
+  for (int i = 0; i < n; ++i) {
+    m.node_core.insert(m.node_core.end(), core_of[i].begin(), core_of[i].end());
+    m.node_core_start.push_back(static_cast<int32_t>(m.node_core.size()));
+  }
+  std::vector<std::vector<int32_t>> tets_of(static_cast<size_t>(n));
+  for (size_t t = 0; t < m.tets.size(); ++t)
+    for (int32_t v : m.tets[t]) tets_of[v].push_back(static_cast<int32_t>(t));
+  m.node_tet_start.assign(1, 0);
+  m.node_tet.clear();
+  for (int i = 0; i < n; ++i) {
+    m.node_tet.insert(m.node_tet.end(), tets_of[i].begin(), tets_of[i].end());
+    m.node_tet_start.push_back(static_cast<int32_t>(m.node_tet.size()));
+  }
+}
+
+// the rest factor (kRestCholesky), or the active set's windows; falls back to block Jacobi when
+// the whole wall's factorisation fails (it cannot for a positive mass)
+void factor_rest_matrix(WallModel& m, double window_radius_mm) {
+  if (m.preconditioner != WallPreconditioner::kRestCholesky) return;
+  WallState s = init_wall_state(m);
+  Assembly a;
+  assemble(m, s, a);
+  if (window_radius_mm > 0.0) {
+    build_windows(m, window_radius_mm, s.lhs);
+    return;
+  }
+  std::vector<int32_t> nodes(static_cast<size_t>(m.nodes())), local(static_cast<size_t>(m.nodes()), -1);
+  for (int i = 0; i < m.nodes(); ++i) nodes[i] = i;
+  if (!factor_nodes(m, s.lhs, nodes, local, m.rest_factor)) m.preconditioner = WallPreconditioner::kBlockJacobi;
 }
 
 }  // namespace
@@ -813,7 +975,7 @@ WallModel make_wall_model(const TetMesh& mesh, const WallModelOptions& o) {
       }
     }
   }
-  factor_rest_matrix(m);
+  factor_rest_matrix(m, o.active_window_radius_mm);
   return m;
 }
 
@@ -866,7 +1028,7 @@ WallModel make_wall_model(const SurfaceMesh& surface, double thickness_mm, const
     m.block_mass_t[m.diag_block[i]] = m.lumped_mass_t[i];
     m.block_damping_mass_t_per_s[m.diag_block[i]] = mat.rayleigh_alpha_per_s * m.lumped_mass_t[i];
   }
-  factor_rest_matrix(m);
+  factor_rest_matrix(m, 0.0);
   return m;
 }
 
@@ -882,45 +1044,158 @@ WallState init_wall_state(const WallModel& m) {
   s.lhs.assign(9 * m.block_col.size(), 0.0);
   for (std::vector<double>* v : {&s.rhs, &s.dv, &s.r, &s.z, &s.p, &s.q}) v->assign(3 * n, 0.0);
   s.precond.assign(9 * n, 0.0);
-  s.chol_work.assign(m.chol_perm.empty() ? 0 : 3 * n, 0.0);
+  size_t work = static_cast<size_t>(m.rest_factor.size());
+  for (const WallBlockFactor& f : m.windows) work = std::max(work, static_cast<size_t>(f.size()));
+  s.chol_work.assign(3 * work, 0.0);
+  // the active lists: everything without an active set, nothing (all at rest) with one
+  const size_t w = m.windows.size();
+  s.window_active.assign(w, 0);
+  s.window_last_force.assign(w, 0);
+  s.node_active.assign(n, m.active_set() ? 0 : 1);
+  s.node_touched.assign(n, m.active_set() ? 0 : 1);
+  s.tet_active.assign(m.tets.size(), m.active_set() ? 0 : 1);
+  s.active_nodes.reserve(n);
+  s.touched_nodes.reserve(n);
+  s.active_tets.reserve(m.tets.size());
+  if (!m.active_set()) {
+    for (size_t i = 0; i < n; ++i) s.active_nodes.push_back(static_cast<int32_t>(i));
+    for (size_t i = 0; i < n; ++i) s.touched_nodes.push_back(static_cast<int32_t>(i));
+    for (size_t t = 0; t < m.tets.size(); ++t) s.active_tets.push_back(static_cast<int32_t>(t));
+  }
   return s;
 }
 
 // ---- the step --------------------------------------------------------------------------------
 
-void step_wall(const WallModel& m, WallState& s) {
+namespace {
+
+// the active set for this step (model.active_set()): the window of each node with a contact force
+// (its nearest centre's) joins it, so the set reaches at least 0.3 of a radius beyond every loaded
+// node, typically 0.6 (windows holding every such node would overlap about three deep and cost
+// three times as much in the preconditioner); a window with no force for active_hold_s whose nodes are all within
+// active_release_mm of rest (and move less than that per step) leaves it, its nodes that no other
+// active window holds put at rest exactly. Rebuilds the active lists when the set changed.
+// Allocation-free (the lists have their capacity).
+void update_active_set(const WallModel& m, WallState& s) {
   const int n = m.nodes();
-  const double h = m.dt_s;
+  const long long step = s.stats.steps;
+  bool changed = false;
+  for (int i = 0; i < n; ++i) {
+    if (s.external_force_N[i].isZero(0.0)) continue;
+    for (int32_t k = m.node_core_start[i]; k < m.node_core_start[i + 1]; ++k) {
+      const int32_t w = m.node_core[k];
+      s.window_last_force[w] = step;
+      if (!s.window_active[w]) {
+        s.window_active[w] = 1;
+        ++s.stats.window_activations;
+        changed = true;
+      }
+    }
+  }
+  const long long hold = static_cast<long long>(std::ceil(m.active_hold_s / m.dt_s));
+  const double release = m.active_release_mm, release_v = m.active_release_mm / m.dt_s;
+  for (size_t w = 0; w < m.windows.size(); ++w) {
+    if (!s.window_active[w] || step - s.window_last_force[w] < hold) continue;
+    bool at_rest = true;
+    for (int32_t i : m.windows[w].nodes)
+      if ((s.x_mm[i] - m.rest_mm[i]).norm() > release || s.v_mm_per_s[i].norm() > release_v) {
+        at_rest = false;
+        break;
+      }
+    if (!at_rest) continue;
+    s.window_active[w] = 0;
+    changed = true;
+  }
+  if (!changed) return;
+  // the nodes of the active windows
+  std::fill(s.node_active.begin(), s.node_active.end(), 0);
+  for (size_t w = 0; w < m.windows.size(); ++w)
+    if (s.window_active[w])
+      for (int32_t i : m.windows[w].nodes) s.node_active[i] = 1;
+  // nodes leaving the set go to rest exactly, their solver vectors to zero
+  for (int32_t i : s.active_nodes)
+    if (!s.node_active[i]) {
+      s.x_mm[i] = m.rest_mm[i];
+      s.v_mm_per_s[i].setZero();
+      s.contact_pressure_N_per_mm2[i] = 0.0;
+      for (std::vector<double>* v : {&s.dv, &s.r, &s.z, &s.p, &s.q, &s.rhs})
+        for (int d = 0; d < 3; ++d) (*v)[3 * static_cast<size_t>(i) + d] = 0.0;
+    }
+  s.active_nodes.clear();
   for (int i = 0; i < n; ++i)
+    if (s.node_active[i]) s.active_nodes.push_back(i);
+  // the tets with an active node, and all of their nodes (the rows the assembly clears)
+  std::fill(s.tet_active.begin(), s.tet_active.end(), 0);
+  std::fill(s.node_touched.begin(), s.node_touched.end(), 0);
+  s.active_tets.clear();
+  s.touched_nodes.clear();
+  for (int32_t i : s.active_nodes)
+    for (int32_t k = m.node_tet_start[i]; k < m.node_tet_start[i + 1]; ++k) {
+      const int32_t t = m.node_tet[k];
+      if (s.tet_active[t]) continue;
+      s.tet_active[t] = 1;
+      s.active_tets.push_back(t);
+    }
+  std::sort(s.active_tets.begin(), s.active_tets.end());  // memory order
+  for (size_t t = 0; t < m.tets.size(); ++t)
+    if (!s.tet_active[t]) {
+      s.rotation[t] = Eigen::Quaterniond::Identity();  // at rest
+      s.von_mises_N_per_mm2[t] = 0.0;
+    }
+  for (int32_t t : s.active_tets)
+    for (int32_t v : m.tets[t])
+      if (!s.node_touched[v]) {
+        s.node_touched[v] = 1;
+        s.touched_nodes.push_back(v);
+      }
+  int count = 0;
+  for (uint8_t a : s.window_active) count += a;
+  s.stats.active_windows = count;
+}
+
+}  // namespace
+
+void step_wall(const WallModel& m, WallState& s) {
+  const double h = m.dt_s;
+  if (m.active_set()) update_active_set(m, s);
+  const Span sp = step_nodes(m, s);
+  for (int k = 0; k < sp.count; ++k) {
+    const int i = sp[k];
     s.contact_pressure_N_per_mm2[i] = m.node_area_mm2[i] > 0.0 ? s.external_force_N[i].norm() / m.node_area_mm2[i] : 0.0;
+  }
   Assembly a;
   a.polar_iterations = m.polar_iterations;
+  a.partial = true;
   s.stats.inverted_elements = assemble(m, s, a);
   s.stats.inverted_element_steps += s.stats.inverted_elements;
   double relative = 0.0;
   bool converged = true;
-  s.stats.cg_iterations = conjugate_gradient(m, s, m.cg_tolerance, m.cg_max_iterations, relative, converged,
+  s.stats.cg_iterations = conjugate_gradient(m, sp, s, m.cg_tolerance, m.cg_max_iterations, relative, converged,
                                              m.preconditioner == WallPreconditioner::kRestCholesky);
   s.stats.cg_relative_residual = relative;
   s.stats.cg_iterations_total += s.stats.cg_iterations;
   if (!converged) ++s.stats.cg_unconverged_steps;
   bool finite = true;
-  for (double d : s.dv) finite = finite && std::isfinite(d);
+  for (int k = 0; k < sp.count; ++k)
+    for (int d = 0; d < 3; ++d) finite = finite && std::isfinite(s.dv[3 * static_cast<size_t>(sp[k]) + d]);
   if (!finite) {
     // drop the step: stop the wall where it is (safe output) and restart the warm start
     ++s.stats.nonfinite_resets;
     std::fill(s.dv.begin(), s.dv.end(), 0.0);
-    for (int i = 0; i < n; ++i) s.v_mm_per_s[i].setZero();
+    for (int k = 0; k < sp.count; ++k) s.v_mm_per_s[sp[k]].setZero();
   } else {
-    for (int i = 0; i < n; ++i) {
+    for (int k = 0; k < sp.count; ++k) {
+      const int i = sp[k];
       const Vector3d dv(s.dv[3 * static_cast<size_t>(i)], s.dv[3 * static_cast<size_t>(i) + 1], s.dv[3 * static_cast<size_t>(i) + 2]);
       s.v_mm_per_s[i] += dv;
       s.x_mm[i] += h * s.v_mm_per_s[i];
     }
   }
-  for (int i = 0; i < n; ++i) s.external_force_N[i].setZero();
+  // (with an active set every node with a force is active: update_active_set saw to it)
+  for (int k = 0; k < sp.count; ++k) s.external_force_N[sp[k]].setZero();
   ++s.stats.steps;
-  update_outputs(m, s);
+  s.stats.active_nodes = sp.count;
+  update_outputs(m, sp, s);
 }
 
 void apply_wall_force(const WallModel& m, WallState& s, const std::array<int32_t, 3>& tri, const Vector3d& bary, const Vector3d& force_N) {
@@ -990,7 +1265,7 @@ WallStaticResult solve_wall_static(const WallModel& m, WallState& s, const WallS
     std::fill(s.dv.begin(), s.dv.end(), 0.0);
     double relative = 0.0;
     bool converged = true;
-    res.cg_iterations += conjugate_gradient(m, s, o.cg_tolerance, o.cg_max_iterations, relative, converged, false);
+    res.cg_iterations += conjugate_gradient(m, all_nodes(m), s, o.cg_tolerance, o.cg_max_iterations, relative, converged, false);
     for (int i = 0; i < m.nodes(); ++i)
       for (int d = 0; d < 3; ++d) s.x_mm[i][d] += s.dv[3 * static_cast<size_t>(i) + d];
     res.newton_iterations = it + 1;

@@ -297,6 +297,125 @@ TEST(Wall, BadInputIsRefusedByName) {
   expect_input_error([&] { set_wall_positions(m, s, {}); }, "positions_mm", "one per node");
 }
 
+// ---- the active set -----------------------------------------------------------------------------
+
+// a tube of `length` mm (16 cells around, 1 mm cells along), openings held, in tissue (a support
+// of 0.05 N/mm^3 on its outer surface: 1.25 N/mm per mm of tube, so a point load's dent dies out
+// over about (4 EI / k)^(1/4) = 4 mm, EI = 96 N mm^2); a free tube would bend as a whole beam
+WallModel long_tube(double length_mm, double window_mm) {
+  TubeMeshSpec spec;
+  spec.angular = 16;
+  spec.length_mm = length_mm;
+  spec.axial = static_cast<int>(length_mm);
+  WallModelOptions o;
+  o.tissue_support_N_per_mm3 = 0.05;
+  o.active_window_radius_mm = window_mm;
+  return make_wall_model(make_tube_tet_mesh(spec), o);
+}
+
+// presses the lumen outward at height z with 50 mN over a triangle for `steps` steps
+void press_at(const WallModel& m, WallState& s, double z, int steps) {
+  size_t best = 0;
+  double d = 1e300;
+  for (size_t t = 0; t < m.lumen_triangles.size(); ++t) {
+    const auto& tri = m.lumen_triangles[t];
+    const Vector3d c = (m.rest_mm[tri[0]] + m.rest_mm[tri[1]] + m.rest_mm[tri[2]]) / 3.0;
+    const double e = std::abs(c.z() - z) + std::abs(std::atan2(c.y(), c.x()));
+    if (e < d) {
+      d = e;
+      best = t;
+    }
+  }
+  for (int k = 0; k < steps; ++k) {
+    apply_wall_force(m, s, m.lumen_triangles[best], Vector3d::Constant(1.0 / 3.0), Vector3d(0.05, 0.0, 0.0));
+    step_wall(m, s);
+  }
+}
+
+TEST(WallActiveSet, ADentMatchesTheWholeWallsAndTheActiveSetDoesNotGrowWithTheWall) {
+  const WallModel whole = long_tube(40.0, 0.0), active = long_tube(40.0, 8.0), longer = long_tube(120.0, 8.0);
+  ASSERT_FALSE(whole.active_set());
+  ASSERT_TRUE(active.active_set());
+  WallState a = init_wall_state(whole), b = init_wall_state(active), c = init_wall_state(longer);
+  press_at(whole, a, 20.0, 200);
+  press_at(active, b, 20.0, 200);
+  press_at(longer, c, 60.0, 200);
+  // the dent under the load, whole wall vs active set (held at rest beyond the windows)
+  double dent = 0.0, off = 0.0;
+  for (int i = 0; i < whole.nodes(); ++i) {
+    const double u = (a.x_mm[i] - whole.rest_mm[i]).norm();
+    if (u > dent) {
+      dent = u;
+      off = (b.x_mm[i] - a.x_mm[i]).norm();
+    }
+  }
+  ASSERT_GT(dent, 0.02);
+  EXPECT_LT(off, 0.05 * dent) << "dent " << dent << " mm";
+  EXPECT_NEAR(b.stats.max_displacement_mm, a.stats.max_displacement_mm, 0.05 * dent);
+  // only a part of the wall steps, bounded whatever the wall's length: fewer nodes than 30 mm of
+  // tube hold (48 a millimetre) on the 40 mm tube and on the 120 mm one
+  EXPECT_GT(b.stats.active_windows, 0);
+  EXPECT_GT(c.stats.active_windows, 0);
+  EXPECT_LT(b.stats.active_nodes, 30 * 48);
+  EXPECT_LT(c.stats.active_nodes, 30 * 48);
+  EXPECT_LT(c.stats.active_nodes, longer.nodes() / 4);
+}
+
+TEST(WallActiveSet, WindowsLeaveOnceTheWallIsBackAtRestAndPutItAtRestExactly) {
+  const WallModel m = long_tube(40.0, 8.0);
+  WallState s = init_wall_state(m);
+  press_at(m, s, 20.0, 100);
+  ASSERT_GT(s.stats.active_windows, 0);
+  const long long activations = s.stats.window_activations;
+  EXPECT_GT(activations, 0);
+  for (int k = 0; k < 2000 && s.stats.active_windows > 0; ++k) step_wall(m, s);  // released: it springs back
+  EXPECT_EQ(s.stats.active_windows, 0);
+  EXPECT_EQ(s.stats.active_nodes, 0);
+  for (int i = 0; i < m.nodes(); ++i) {
+    EXPECT_EQ(s.x_mm[i], m.rest_mm[i]) << i;
+    EXPECT_EQ(s.v_mm_per_s[i], Vector3d::Zero()) << i;
+  }
+  // pressed again elsewhere: back in
+  press_at(m, s, 10.0, 10);
+  EXPECT_GT(s.stats.active_windows, 0);
+  EXPECT_GT(s.stats.window_activations, activations);
+}
+
+TEST(WallActiveSet, TheActiveStepAllocatesNothingAsWindowsComeAndGo) {
+  if (!test::malloc_counting_available()) GTEST_SKIP() << "allocations are not counted under a sanitizer";
+  WallModelOptions o;
+  o.active_window_radius_mm = 6.0;
+  o.active_hold_s = 0.005;
+  o.active_release_mm = 0.01;
+  TubeMeshSpec spec;
+  spec.angular = 16;
+  spec.axial = 20;
+  const WallModel m = make_wall_model(make_tube_tet_mesh(spec), o);
+  WallState s = init_wall_state(m);
+  test::start_counting_mallocs();
+  for (int k = 0; k < 6; ++k) press_at(m, s, 3.0 + 3.0 * k, 30);  // a load walking along the tube
+  for (int k = 0; k < 300; ++k) step_wall(m, s);
+  const long allocations = test::stop_counting_mallocs();
+  EXPECT_EQ(allocations, 0);
+  EXPECT_GT(s.stats.window_activations, 2);
+}
+
+TEST(WallActiveSet, BadOptionsAreRefusedByName) {
+  const TetMesh mesh = make_tube_tet_mesh(TubeMeshSpec{});
+  WallModelOptions o;
+  o.active_window_radius_mm = -1.0;
+  expect_input_error([&] { make_wall_model(mesh, o); }, "active_window_radius_mm", "accepted");
+  o.active_window_radius_mm = 5.0;
+  o.kind = WallModelKind::kMassSpring;
+  expect_input_error([&] { make_wall_model(mesh, o); }, "active_window_radius_mm", "FEM");
+  o.kind = WallModelKind::kFem;
+  o.preconditioner = WallPreconditioner::kBlockJacobi;
+  expect_input_error([&] { make_wall_model(mesh, o); }, "active_window_radius_mm", "kRestCholesky");
+  o.preconditioner = WallPreconditioner::kRestCholesky;
+  o.active_release_mm = 0.0;
+  expect_input_error([&] { make_wall_model(mesh, o); }, "active_release_mm", "> 0");
+}
+
 TEST(Wall, LumenTetrahedraAreIgnored) {
   TetMesh mesh = small_block();
   for (size_t t = 0; t < 24; ++t) mesh.region[t] = kRegionLumen;  // the x < 1 half... whichever: 24 of 48

@@ -85,6 +85,31 @@ struct WallModelOptions {
   int polar_iterations = 3;                             ///< warm-started rotation updates per element and step
   WallPreconditioner preconditioner = WallPreconditioner::kRestCholesky;
   WallThresholds thresholds;
+  /// The active set (WALL.md "Active set"; FEM only). 0: the whole wall steps every time. > 0: the
+  /// wall is covered by overlapping windows of this radius (mm) around nodes sampled so that every
+  /// node lies within 0.7 of a radius of a centre, each window with its own factorised rest system
+  /// (nodes outside it held). A step simulates only the windows of the nodes with a contact force
+  /// (each node's nearest centre's) and those still coming back to rest, every other node held at rest; its CG is preconditioned by the
+  /// active windows' factors added up (additive Schwarz). Needs kRestCholesky.
+  double active_window_radius_mm = 0.0;
+  /// a window leaves the active set when it has had no contact force for active_hold_s (s) and
+  /// each of its nodes lies within active_release_mm of rest and moves less than that per step;
+  /// its nodes (those in no other active window) are then put at rest exactly
+  double active_hold_s = 0.05;
+  double active_release_mm = 1e-3;
+};
+
+/// A sparse Cholesky factor P A P^T = L L^T in 3x3 node blocks over some of a model's nodes:
+/// `nodes` (model node of each local node), `perm` (y[perm[i]] = b[i] over the 3 local unknowns
+/// per node), per local node column J the lower triangle of its diagonal block (diag, 9 per node,
+/// row-major) and the blocks col_start[J] .. col_start[J + 1] below it, each with its local row
+/// node (row) and 9 values (value, row-major, single precision: the solves are memory-bound and
+/// it is a preconditioner).
+struct WallBlockFactor {
+  std::vector<int32_t> nodes, perm, col_start, row;
+  std::vector<double> diag;
+  std::vector<float> value;
+  int size() const { return static_cast<int>(nodes.size()); }
 };
 
 /// The const part of a wall simulation. Nodes are the mesh vertices the simulated elements use,
@@ -125,14 +150,19 @@ struct WallModel {
   std::vector<double> block_mass_t;                 ///< per block: mass (times identity), t (lumped: diagonal only)
   std::vector<double> block_damping_mass_t_per_s;   ///< per block: sum of alpha m, t/s
 
-  // kRestCholesky: P A0 P^T = L L^T over the 3 * nodes unknowns (held ones as identity rows), P a
-  // node order (AMD on the node graph) so that L is made of 3x3 node blocks: y[chol_perm[i]] = b[i];
-  // chol_diag 9 per node (row-major, the lower triangle of L's diagonal block), per node column J
-  // the blocks chol_col_start[J] .. [J + 1] below it, each with its row node (chol_row) and 9 values
-  // (chol_value, row-major, single precision: the solves are memory-bound and it is a preconditioner)
-  std::vector<int32_t> chol_perm, chol_col_start, chol_row;
-  std::vector<double> chol_diag;
-  std::vector<float> chol_value;
+  // kRestCholesky without an active set: the factor of the rest step matrix A0 = (1 + h alpha) M
+  // + h (h + beta) K0 over all nodes (held unknowns as identity rows), in the node order of AMD on
+  // the node graph
+  WallBlockFactor rest_factor;
+
+  // the active set (options.active_window_radius_mm > 0): each window's factor (its nodes' rest
+  // matrix, the nodes outside held), each node's window (that of the nearest centre: node_core_start
+  // has nodes + 1 entries into node_core), the tetrahedra of each node (node_tet_start, node_tet), and the
+  // release rule
+  std::vector<WallBlockFactor> windows;
+  std::vector<int32_t> node_core_start, node_core, node_tet_start, node_tet;
+  double active_hold_s = 0.05, active_release_mm = 1e-3;
+  bool active_set() const { return !windows.empty(); }
 
   std::vector<std::array<int32_t, 3>> boundary_triangles;  ///< node indices, outward (all boundary faces)
   std::vector<std::array<int32_t, 3>> lumen_triangles;     ///< node indices of faces tagged kFaceLumenSurface
@@ -154,6 +184,9 @@ struct WallStats {
   double max_displacement_mm = 0.0;       ///< last step
   double max_contact_pressure_N_per_mm2 = 0.0;
   double max_von_mises_N_per_mm2 = 0.0;
+  int active_windows = 0;                 ///< last step (active set): windows simulated
+  int active_nodes = 0;                   ///< last step: nodes simulated (all without an active set)
+  long long window_activations = 0;       ///< windows that entered the active set
 };
 
 /// The mutable part: per node position (mm), velocity (mm/s) and the external force accumulator
@@ -168,6 +201,13 @@ struct WallState {
   // scratch, sized by init_wall_state: block values (9 per block), CG vectors (3 per node), the
   // block-Jacobi preconditioner (9 per node), the last step's velocity change (warm start)
   std::vector<double> lhs, rhs, dv, r, z, p, q, precond, chol_work;
+  // the active set (model.active_set()): per window whether it is active and the step it last had
+  // a contact force; per node and tet whether the step simulates it; the lists of active nodes,
+  // active tets and the nodes of active tets (whose rows the assembly clears). Without an active
+  // set the lists hold every node and tet.
+  std::vector<uint8_t> window_active, node_active, tet_active, node_touched;
+  std::vector<long long> window_last_force;
+  std::vector<int32_t> active_nodes, active_tets, touched_nodes;
 };
 
 /// The faces that belong to one tetrahedron only (the boundary of a positively oriented tet
@@ -194,8 +234,9 @@ WallState init_wall_state(const WallModel& model);
 
 /// One linearised implicit Euler step of model.dt_s: assembles (M + h C + h^2 K) dv = h (f - C v
 /// - h K v) with the co-rotated stiffness, solves it by warm-started CG, updates v and x, clears
-/// external_force_N and updates the stress, pressure, displacement and event outputs. Never
-/// throws, allocates nothing; faults are counted in stats.
+/// external_force_N and updates the stress, pressure, displacement and event outputs. With an
+/// active set only the active windows' nodes step (see WallModelOptions::active_window_radius_mm).
+/// Never throws, allocates nothing; faults are counted in stats.
 void step_wall(const WallModel& model, WallState& state);
 
 /// Adds `force_N` (N, LPS) at the point with barycentric coordinates `bary` (summing to 1) of the

@@ -39,6 +39,17 @@ if(VASCULAB_SIMULATOR_TESTS)
     LIBS vasculab::simulator nlohmann_json::nlohmann_json)
 endif()
 
+# one foo_test.cpp per devices/src/foo.cpp and per haptics/src/foo.cpp
+file(GLOB VASCULAB_DEVICES_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/devices/*_test.cpp)
+if(VASCULAB_DEVICES_TESTS)
+  vasculab_test_suite(devices_tests SOURCES ${VASCULAB_DEVICES_TESTS} LIBS vasculab::devices)
+endif()
+file(GLOB VASCULAB_HAPTICS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/haptics/*_test.cpp)
+if(VASCULAB_HAPTICS_TESTS)
+  vasculab_test_suite(haptics_tests SOURCES ${VASCULAB_HAPTICS_TESTS} support/malloc_count.cpp
+    LIBS vasculab::haptics nlohmann_json::nlohmann_json)
+endif()
+
 # the program as a user runs it: app/cli_test.cpp plus one app/cli_<group>_test.cpp per command group
 file(GLOB VASCULAB_CLI_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/app/cli_*test.cpp)
 vasculab_test_suite(app_tests SOURCES ${VASCULAB_CLI_TESTS}

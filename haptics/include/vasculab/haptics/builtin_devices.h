@@ -1,0 +1,64 @@
+#pragma once
+// Devices that need no hardware: `null` (no channels, nothing moves) and `script:FILE` (an
+// insertion/roll/button timeline played against the host clock), and the registry that creates a
+// device from its name. The timeline format, "vasculab-device-script" version 1 (JSON):
+//
+//   {"format": "vasculab-device-script", "format_version": 1,
+//    "channels": [                       // one entry per coaxial channel, at most 3
+//      {"keys": [{"t_s": 0.0, "depth_mm": 0.0, "roll_rad": 0.0},   // piecewise linear in time;
+//                {"t_s": 2.0, "depth_mm": 20.0}]}],                // a missing value keeps the last
+//    "buttons": [{"t_s": 1.0, "button": 0, "down": true},          // optional, any order
+//                {"t_s": 1.5, "button": 0, "down": false}]}
+//
+// Times count from the first poll after connect. A channel is present from its first key on.
+// Before the first key a channel holds the first key's values, after the last the last's.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "vasculab/haptics/device.h"
+
+namespace vasculab {
+
+/// One key of a channel's timeline.
+struct ScriptKey {
+  double t_s = 0.0, depth_mm = 0.0, roll_rad = 0.0;
+};
+struct ScriptButton {
+  double t_s = 0.0;
+  int button = 0;
+  bool down = false;
+};
+struct DeviceScript {
+  std::vector<std::vector<ScriptKey>> channels;  ///< keys by time, per channel
+  std::vector<ScriptButton> buttons;             ///< by time
+  double duration_s() const;                     ///< the last key's or button's time
+};
+
+/// Parses a script (the format above). InputError naming `source` (a file name) and the field
+/// (e.g. "channels[0].keys[2].t_s") for anything missing, of the wrong type, out of order or out
+/// of range (times >= 0 and increasing per channel, buttons 0..31, at most 3 channels).
+DeviceScript parse_device_script(const std::string& json_text, const std::string& source);
+/// Reads and parses the file; InputError(path, ...) when it cannot be read.
+DeviceScript load_device_script(const std::string& path);
+
+/// A device with no channels: connects, homes at once, reads nothing, renders nothing.
+std::unique_ptr<HapticDevice> make_null_device();
+/// A device playing `script`: it homes at once, its inputs follow the timeline, it takes force
+/// commands (kept: last_command) without rendering them.
+std::unique_ptr<HapticDevice> make_script_device(DeviceScript script, std::string name);
+
+/// A device by its registry name: "null", "script:FILE". InputError("--device", ...) naming the
+/// accepted names for anything else (and the file's errors for a script).
+std::unique_ptr<HapticDevice> open_device(const std::string& spec);
+
+/// The devices that can be opened now, for `vasculab devices`.
+struct DeviceListing {
+  std::string spec;          ///< what open_device takes, e.g. "null" or "script:FILE"
+  std::string description;
+  bool builtin = true;
+  DeviceCapabilities capabilities;  ///< of the device as listed (a script's channels depend on its file)
+};
+std::vector<DeviceListing> list_devices();
+
+}  // namespace vasculab

@@ -6,7 +6,6 @@
 #include <new>
 
 #include "vasculab/common/error.h"
-#include "vasculab/devices/cli.h"
 #include "vasculab/haptics/cli.h"
 #include "vasculab/modeller/cli.h"
 #include "vasculab/scenarios/cli.h"
@@ -28,7 +27,6 @@ int run_cli(int argc, char** argv) {
   register_modeller_commands(app);
   register_simulator_commands(app);
   register_haptics_commands(app);
-  register_devices_commands(app);
   register_scenarios_commands(app);
   try {
     app.parse(argc, argv);  // subcommands run from their callbacks

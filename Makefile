@@ -9,11 +9,11 @@ CMAKE_FLAGS ?=
 DEB_PACKAGES := build-essential cmake ccache pkg-config xvfb xauth \
   libvtk9-dev libinsighttoolkit5-dev libgdcm-dev libcgal-dev libtet1.5-dev libeigen3-dev \
   libhidapi-dev libusb-1.0-0-dev libglfw3-dev libgtest-dev libgmock-dev libbenchmark-dev \
-  nlohmann-json3-dev libcli11-dev zlib1g-dev
+  nlohmann-json3-dev libcli11-dev zlib1g-dev clang
 
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: all deps configure build test demo asan tsan bench soak clean
+.PHONY: all deps configure build test demo asan tsan bench soak fuzz clean
 
 all: build
 
@@ -69,6 +69,16 @@ bench: build
 soak: build
 	VASCULAB_SOAK_SECONDS=600 $(BUILD)/bin/simulator_tests --gtest_filter='Navigation.RandomInputSoak*:Navigation.CoaxialRandomInputSoak*'
 	cd $(BUILD) && ctest --output-on-failure -L soak
+
+# the device protocol codec under libFuzzer with ASan and UBSan: a million inputs from a fixed seed
+FUZZ_FLAGS := -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -g -O1 -std=c++17 \
+  -Wall -Wextra -Werror -Idevices/include -Icommon/include
+$(BUILD)/fuzz/protocol_fuzz: fuzz/protocol_fuzz.cpp devices/src/protocol.cpp devices/include/vasculab/devices/protocol.h
+	@mkdir -p $(BUILD)/fuzz
+	clang++ $(FUZZ_FLAGS) fuzz/protocol_fuzz.cpp devices/src/protocol.cpp -o $@
+
+fuzz: deps $(BUILD)/fuzz/protocol_fuzz
+	$(BUILD)/fuzz/protocol_fuzz -runs=1000000 -seed=1 -max_len=512 -print_final_stats=1
 
 clean:
 	rm -rf build build-asan build-tsan

@@ -93,6 +93,16 @@ double clamp_abs(double v, double max_abs, bool* clamped) {
   return v;
 }
 
+// scales `force_N` down to norm max_norm_N; true when it did
+bool limit_norm(std::array<double, kMaxChannels>& force_N, double max_norm_N) {
+  double norm2 = 0.0;
+  for (double f : force_N) norm2 += f * f;
+  if (!(norm2 > max_norm_N * max_norm_N)) return false;
+  const double scale = max_norm_N / std::sqrt(norm2);
+  for (double& f : force_N) f *= scale;
+  return true;
+}
+
 // passivity controller for one axis: when the observed energy is negative, the damping that
 // dissipates it over the next interval, alpha = -E / (T v^2), capped; returns the force to add
 double passivity_force(double energy, double velocity, double dt_s, double min_speed, double max_damping) {
@@ -250,16 +260,8 @@ SafetyOutput safety_tick(const SafetyLimits& limits, SafetyState& state, int64_t
     normal[c] = true;
   }
 
-  // scale the force vector of the normal-path channels down to the norm limit
-  double norm2 = 0.0;
-  for (int c = 0; c < kMaxChannels; ++c)
-    if (normal[c]) norm2 += force_N[c] * force_N[c];
-  if (norm2 > limits.max_force_norm_N * limits.max_force_norm_N) {
-    const double scale = limits.max_force_norm_N / std::sqrt(norm2);
-    for (int c = 0; c < kMaxChannels; ++c)
-      if (normal[c]) force_N[c] *= scale;
-    out.norm_limited = true;
-  }
+  // scale the force vector down to the norm limit (absent channels are zero and do not count)
+  if (limit_norm(force_N, limits.max_force_norm_N)) out.norm_limited = true;
 
   // 6-7. slew-rate limit, then the passivity controller (which only dissipates and is not slewed)
   bool slewed = false;
@@ -286,6 +288,9 @@ SafetyOutput safety_tick(const SafetyLimits& limits, SafetyState& state, int64_t
       }
     }
   }
+  // the envelope once more: the slew limit moves each channel on its own and the controller adds
+  // damping, either of which could leave the vector above the norm limit
+  if (limit_norm(force_N, limits.max_force_norm_N)) out.norm_limited = true;
 
   // 8. output; the observer integrates what was actually commanded
   for (int c = 0; c < kMaxChannels; ++c) {

@@ -141,6 +141,22 @@ TEST(Safety, NaNInAnAbsentChannelOrUnusedModelChannelIsIgnored) {
   EXPECT_EQ(st.nan_count, 0);
 }
 
+TEST(Safety, InvalidModelIsAFault) {
+  const SafetyLimits l = open_limits();
+  for (int which = 0; which < 3; ++which) {
+    SafetyState st;
+    engage(l, st, 0, 1);
+    LocalForceModel m = constant_model(kTickUs, 1, 0.02);
+    if (which == 0) m.channels = 4;
+    if (which == 1) m.channel[0].stiffness_N_per_mm = -1.0;  // an active spring
+    if (which == 2) m.channel[0].torsional_damping_Nmms_per_rad = -0.1;
+    const SafetyOutput o = safety_tick(l, st, kTickUs, &m, homed_sample(1));
+    EXPECT_TRUE(o.fault) << which;
+    EXPECT_EQ(o.force_N[0], 0.0);
+    EXPECT_EQ(st.nan_count, 1);
+  }
+}
+
 TEST(Safety, ClockGoingBackwardsAndDeviceFaultZeroTheForce) {
   const SafetyLimits l = open_limits();
   SafetyState st;
@@ -307,6 +323,37 @@ TEST(Safety, SlewLimitIsRateTimesTheTickInterval) {
   const SafetyOutput o = safety_tick(l, st, t, &m, homed_sample(1));
   EXPECT_NEAR(o.force_N[0], 0.6, 1e-12);
   EXPECT_EQ(st.slew_limited_count, 5);
+}
+
+TEST(Safety, NormLimitStillHoldsAfterTheSlewLimiter) {
+  // the slew limiter moves each channel by its own step: from (3, 4) towards (5, 0) with 1.5 N per
+  // tick it would give (4.5, 2.5), of norm 5.15 > 5; the final envelope scales it back to 5
+  SafetyLimits l = open_limits();
+  l.max_force_N = {10.0, 10.0, 10.0};
+  l.max_force_norm_N = 5.0;
+  l.max_force_rate_N_per_s = 1500.0;
+  SafetyState st;
+  engage(l, st, 0, 2);
+  LocalForceModel m = constant_model(0, 2, 0.0);
+  m.channel[0].force_N = 3.0;
+  m.channel[1].force_N = 4.0;
+  SafetyOutput o;
+  for (int k = 1; k <= 3; ++k) {
+    m.published_us = k * kTickUs;
+    o = safety_tick(l, st, k * kTickUs, &m, homed_sample(2));
+  }
+  ASSERT_DOUBLE_EQ(o.force_N[0], 3.0);
+  ASSERT_DOUBLE_EQ(o.force_N[1], 4.0);
+  m.published_us = 4 * kTickUs;
+  m.channel[0].force_N = 5.0;
+  m.channel[1].force_N = 0.0;
+  o = safety_tick(l, st, 4 * kTickUs, &m, homed_sample(2));
+  EXPECT_TRUE(o.slew_limited);
+  EXPECT_TRUE(o.norm_limited);
+  const double scale = 5.0 / std::hypot(4.5, 2.5);
+  EXPECT_NEAR(o.force_N[0], 4.5 * scale, 1e-12);
+  EXPECT_NEAR(o.force_N[1], 2.5 * scale, 1e-12);
+  EXPECT_LE(std::hypot(o.force_N[0], o.force_N[1]), 5.0 + 1e-12);
 }
 
 // ---- homing and the engage gate ----

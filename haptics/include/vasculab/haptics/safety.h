@@ -6,7 +6,8 @@
 // The chain, in order: fault check (NaN/Inf in the model or the sample, clock going backwards,
 // device not ok) -> staleness -> virtual coupling (the local model evaluated at the sample) ->
 // engage gate and ramp -> clamp per channel, then scale to the norm limit -> slew-rate limit ->
-// passivity observer/controller -> output. See haptics/SAFETY.md for the design and the bounds.
+// passivity observer/controller -> the clamp and norm limit once more -> output. See
+// haptics/SAFETY.md for the design, the sign conventions and the bounds each stage guarantees.
 //
 // Units: mm, rad, N, N·mm, s (rates per s), microseconds for time stamps. Energies are in N·mm (mJ).
 // Sign convention: force_N > 0 pushes the instrument towards larger depth_mm (the device's force
@@ -110,7 +111,9 @@ struct SafetyChannelState {
   // the last output (the force held over the interval that follows it)
   double last_force_N = 0.0;
   double last_torque_Nmm = 0.0;
-  // passivity observer: energy absorbed by the virtual environment so far, in N·mm
+  // passivity observer: the energy the virtual environment has absorbed so far, in N·mm, with the
+  // last output held over each interval: E += -f_held (x_n - x_(n-1)) + b_device (x_n - x_(n-1))^2 / T.
+  // E < 0 means the environment (the sampled model, the hold) has generated energy.
   bool observer_valid = false;
   double last_depth_mm = 0.0;
   double last_roll_rad = 0.0;
@@ -124,7 +127,8 @@ struct SafetyState {
   std::array<SafetyChannelState, kMaxChannels> channel{};
   bool has_last_tick = false;
   int64_t last_tick_us = 0;
-  int64_t nan_count = 0;           // NaN/Inf in the model or the sample
+  int64_t nan_count = 0;           // NaN/Inf in the model or the sample, or an invalid model
+                                   // (channels outside 0..3, negative stiffness or damping)
   int64_t clock_fault_count = 0;   // now_us went backwards
   int64_t device_fault_count = 0;  // device_ok false
   int64_t stale_count = 0;         // no model, or a model older than stale_after_us

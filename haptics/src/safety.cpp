@@ -169,7 +169,7 @@ SafetyOutput safety_tick(const SafetyLimits& limits, SafetyState& state, int64_t
   // the model became stale, so the output is zero from published_us + stale_after_us + stale_ramp_us
   bool stale = latest == nullptr;
   int64_t stale_since_us = now_us;
-  if (latest != nullptr && now_us - latest->published_us > limits.stale_after_us) {
+  if (latest != nullptr && latest->published_us < now_us - limits.stale_after_us) {  // age > limit
     stale = true;
     stale_since_us = latest->published_us + limits.stale_after_us;
   }
@@ -266,8 +266,10 @@ SafetyOutput safety_tick(const SafetyLimits& limits, SafetyState& state, int64_t
   // 6-7. slew-rate limit, then the passivity controller (which only dissipates and is not slewed)
   bool slewed = false;
   bool passive = false;
-  const double force_step_N = limits.max_force_rate_N_per_s * dt_s;
-  const double torque_step_Nmm = limits.max_torque_rate_Nmm_per_s * dt_s;
+  // (after a stall of the loop the step is that of two nominal ticks, not of the whole gap)
+  const double slew_dt_s = std::min(dt_s, 2.0 * static_cast<double>(limits.nominal_tick_us) * 1e-6);
+  const double force_step_N = limits.max_force_rate_N_per_s * slew_dt_s;
+  const double torque_step_Nmm = limits.max_torque_rate_Nmm_per_s * slew_dt_s;
   const double pc_dt_s = dt_s > 0.0 ? dt_s : static_cast<double>(limits.nominal_tick_us) * 1e-6;
   for (int c = 0; c < kMaxChannels; ++c) {
     if (!normal[c]) continue;

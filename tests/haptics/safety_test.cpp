@@ -322,7 +322,11 @@ TEST(Safety, SlewLimitIsRateTimesTheTickInterval) {
   m.published_us = t;
   const SafetyOutput o = safety_tick(l, st, t, &m, homed_sample(1));
   EXPECT_NEAR(o.force_N[0], 0.6, 1e-12);
-  EXPECT_EQ(st.slew_limited_count, 5);
+  // after a 500 ms stall the step is still that of 2 ms
+  t += 500 * kTickUs;
+  m.published_us = t;
+  EXPECT_NEAR(safety_tick(l, st, t, &m, homed_sample(1)).force_N[0], 0.2, 1e-12);
+  EXPECT_EQ(st.slew_limited_count, 6);
 }
 
 TEST(Safety, NormLimitStillHoldsAfterTheSlewLimiter) {

@@ -67,7 +67,8 @@ struct SafetyLimits {
   std::array<double, kMaxChannels> max_force_N{4.0, 4.0, 4.0};
   std::array<double, kMaxChannels> max_torque_Nmm{10.0, 10.0, 10.0};
   double max_force_norm_N = 6.0;
-  // slew-rate limit: the most the output may change per second (per tick: rate x tick interval)
+  // slew-rate limit: the most the output may change per second (per tick: rate x tick interval,
+  // the interval counted at most as 2 x nominal_tick_us so that a stalled loop does not jump)
   double max_force_rate_N_per_s = 200.0;
   double max_torque_rate_Nmm_per_s = 1000.0;
   // staleness: a model older than stale_after_us ramps the output to zero over stale_ramp_us

@@ -1,12 +1,20 @@
-// `vasculab devices` (the devices that can be opened now) and, later, `vasculab haptics probe`.
+// `vasculab devices` (the devices that can be opened now) and `vasculab haptics probe` (the 1 kHz
+// loop against a device, rendering a virtual spring, with injected faults).
 #include "vasculab/haptics/cli.h"
 
 #include <CLI/CLI.hpp>
+#include <chrono>
+#include <cmath>
 #include <iostream>
+#include <limits>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <thread>
 
+#include "vasculab/common/error.h"
 #include "vasculab/haptics/builtin_devices.h"
+#include "vasculab/haptics/loop.h"
+#include "vasculab/haptics/runner.h"
 
 namespace vasculab {
 
@@ -43,8 +51,160 @@ void register_devices(CLI::App& app) {
   });
 }
 
+// --inject FAULT@T[:DURATION]
+struct Injection {
+  std::string kind;            // stall, nan, unplug, garbage
+  double at_s = 0.0, duration_s = -1.0;  // -1: to the end
+};
+
+Injection parse_injection(const std::string& text) {
+  const std::string accepted = "; accepted: FAULT@T[:DURATION] with FAULT stall, nan, unplug or garbage, T and DURATION in s";
+  const size_t at = text.find('@');
+  if (at == std::string::npos) throw InputError("--inject", "is '" + text + "'" + accepted);
+  Injection j;
+  j.kind = text.substr(0, at);
+  if (j.kind != "stall" && j.kind != "nan" && j.kind != "unplug" && j.kind != "garbage")
+    throw InputError("--inject", "fault '" + j.kind + "' is unknown" + accepted);
+  const std::string rest = text.substr(at + 1);
+  const size_t colon = rest.find(':');
+  try {
+    size_t used = 0;
+    const std::string t = rest.substr(0, colon);
+    j.at_s = std::stod(t, &used);
+    if (used != t.size()) throw std::invalid_argument(t);
+    if (colon != std::string::npos) {
+      const std::string d = rest.substr(colon + 1);
+      j.duration_s = std::stod(d, &used);
+      if (used != d.size() || !(j.duration_s > 0.0)) throw std::invalid_argument(d);
+    }
+  } catch (const std::exception&) {
+    throw InputError("--inject", "is '" + text + "': the time or duration is not a number > 0" + accepted);
+  }
+  if (!(j.at_s >= 0.0) || !std::isfinite(j.at_s)) throw InputError("--inject", "is '" + text + "': the time is not >= 0" + accepted);
+  return j;
+}
+
+void register_probe(CLI::App& haptics) {
+  struct Args {
+    std::string device;
+    double seconds = 5.0, stiffness = 0.2;
+    std::string inject;
+    bool json = false;
+  };
+  auto a = std::make_shared<Args>();
+  CLI::App* sub = haptics.add_subcommand(
+      "probe",
+      "Run the 1 kHz haptic loop against a device, rendering a virtual spring (--stiffness N/mm) around where the device "
+      "starts, published by a simulated simulation thread at 500 Hz; with --inject, a fault at T s (for DURATION s): stall "
+      "(the simulation stops publishing), nan (it publishes a non-finite model), unplug and garbage (the device's transport; "
+      "devices with one only). Prints rate_hz, period_us_p50, period_us_p99, period_us_max, overruns, max_force_N, the "
+      "faults seen and, for the injected fault, fault_to_zero_force_ms.");
+  sub->add_option("--device", a->device, "the device (see `vasculab devices`)")->required();
+  sub->add_option("--seconds", a->seconds, "how long to run, s")->check(CLI::Range(0.01, 3600.0));
+  sub->add_option("--stiffness", a->stiffness, "the virtual spring's stiffness, N/mm")->check(CLI::Range(0.0, 10.0));
+  sub->add_option("--inject", a->inject, "FAULT@T[:DURATION]: stall, nan, unplug or garbage at T s");
+  sub->add_flag("--json", a->json, "print JSON");
+  sub->callback([a] {
+    Injection inj;
+    const bool injecting = !a->inject.empty();
+    if (injecting) {
+      inj = parse_injection(a->inject);
+      if (inj.at_s >= a->seconds)
+        throw InputError("--inject", "at " + std::to_string(inj.at_s) + " s is not within the run of --seconds " + std::to_string(a->seconds));
+      if (inj.kind == "unplug" || inj.kind == "garbage")
+        throw InputError("--inject", "fault '" + inj.kind + "' acts on a device's transport; the device '" + a->device +
+                                         "' has none (accepted for it: stall, nan)");
+    }
+    std::unique_ptr<HapticDevice> device = open_device(a->device);
+    if (!device->connect()) throw RuntimeError("the device '" + a->device + "' could not be connected");
+    device->home();
+    SafetyLimits limits;
+    HapticRunner runner(*device, limits);
+    SteadyClock clock;
+    LoopOptions lo;
+    HapticLoop loop(clock, runner, lo);
+    const int64_t t0 = clock.now_us();
+    loop.start();
+    // the "simulation": a spring around the first reading's depths, every 2 ms
+    DeviceReading r, start;
+    bool have_start = false;
+    const int64_t end = t0 + static_cast<int64_t>(a->seconds * 1e6);
+    const int64_t inj_at = t0 + static_cast<int64_t>(inj.at_s * 1e6);
+    const int64_t inj_end = inj.duration_s > 0.0 ? inj_at + static_cast<int64_t>(inj.duration_s * 1e6) : end;
+    bool marked = false;
+    int64_t injected_us = 0;  // when the fault actually began (the first pass at or after its time)
+    for (int64_t t = clock.now_us(); t < end; t = clock.now_us()) {
+      const bool in_fault = injecting && t >= inj_at && t < inj_end;
+      if (in_fault && !marked) {
+        runner.mark_fault(t);
+        marked = true;
+        injected_us = t;
+      }
+      if (runner.latest_reading(r)) {
+        if (!have_start && r.homed) {
+          start = r;
+          have_start = true;
+        }
+        if (have_start && !(in_fault && inj.kind == "stall")) {
+          LocalForceModel m;
+          m.published_us = t;
+          m.channels = device->capabilities().channels;
+          for (int c = 0; c < m.channels; ++c) {
+            m.channel[c].depth_mm = r.channel[c].depth_mm;
+            m.channel[c].force_N = -a->stiffness * (r.channel[c].depth_mm - start.channel[c].depth_mm);
+            m.channel[c].stiffness_N_per_mm = a->stiffness;
+            if (in_fault && inj.kind == "nan") m.channel[c].force_N = std::numeric_limits<double>::quiet_NaN();
+          }
+          runner.publish(m);
+        }
+      }
+      clock.sleep_until_us(t + 2000);
+    }
+    loop.stop();
+    device->close();
+    const LoopStats ls = loop.stats();
+    const RunnerStats& rs = runner.stats();
+    json faults = {{"device_fault_ticks", rs.device_faults},
+                   {"device_state", to_string(device->state())},
+                   {"nan", rs.safety.nan_count},
+                   {"stale", rs.safety.stale_count},
+                   {"clamped", rs.safety.clamp_count},
+                   {"slew_limited", rs.safety.slew_limited_count},
+                   {"passivity", rs.safety.passivity_count},
+                   {"missed_readings", rs.missed_readings}};
+    json j = {{"device", a->device},
+              {"capabilities", capabilities_json(device->capabilities())},
+              {"seconds", a->seconds},
+              {"rate_hz", ls.rate_hz},
+              {"period_us_p50", ls.period_us_p50},
+              {"period_us_p99", ls.period_us_p99},
+              {"period_us_max", ls.period_us_max},
+              {"jitter_us_p99", ls.jitter_us_p99},
+              {"overruns", ls.overruns},
+              {"realtime", ls.realtime},
+              {"realtime_note", ls.realtime_note},
+              {"max_force_N", rs.max_force_N},
+              {"faults", faults}};
+    if (injecting) {
+      json f = {{"fault", inj.kind}, {"at_s", inj.at_s}};
+      if (inj.duration_s > 0.0) f["duration_s"] = inj.duration_s;
+      f["fault_to_zero_force_ms"] = rs.zero_force_us >= 0 && marked ? json(1e-3 * static_cast<double>(rs.zero_force_us - injected_us)) : json(nullptr);
+      j["injected"] = f;
+    }
+    if (a->json)
+      std::cout << j.dump(2) << "\n";
+    else
+      for (const auto& [key, v] : j.items()) std::cout << key << ": " << v.dump() << "\n";
+  });
+}
+
 }  // namespace
 
-void register_haptics_commands(CLI::App& app) { register_devices(app); }
+void register_haptics_commands(CLI::App& app) {
+  register_devices(app);
+  CLI::App* haptics = app.add_subcommand("haptics", "The haptic loop: probe a device.");
+  haptics->require_subcommand(1);
+  register_probe(*haptics);
+}
 
 }  // namespace vasculab

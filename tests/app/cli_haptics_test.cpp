@@ -1,6 +1,10 @@
-// `vasculab devices` as a user runs it: the built-in devices listed, as JSON and as text.
+// `vasculab devices` and `vasculab haptics probe` as a user runs them: the built-in devices listed;
+// the loop run against a scripted device with a stall and a NaN injected (the exact bounds are
+// checked in tests/haptics/runner_test.cpp: here, on a shared machine, loosely); refusals.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "test_support.h"
@@ -26,6 +30,48 @@ TEST(CliDevices, ListsTheBuiltInDevices) {
   r = run_vasculab("devices");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("null"), std::string::npos) << r.out;
+}
+
+
+std::string push_script() {
+  const std::string path = ::testing::TempDir() + "/vasculab_probe_push.json";
+  std::ofstream f(path);
+  f << R"({"format": "vasculab-device-script", "format_version": 1,
+           "channels": [{"keys": [{"t_s": 0, "depth_mm": 0}, {"t_s": 10, "depth_mm": 100}]}]})";
+  return path;
+}
+
+TEST(CliHapticsProbe, AStallAndANanReachZeroForce) {
+  const std::string script = push_script();
+  auto r = run_vasculab("haptics probe --device script:" + script + " --seconds 1.2 --inject stall@1 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_GT(j["rate_hz"].get<double>(), 900.0);
+  EXPECT_GT(j["max_force_N"].get<double>(), 1.0);  // 0.2 N/mm x ~10 mm before the stall
+  ASSERT_FALSE(j["injected"]["fault_to_zero_force_ms"].is_null()) << r.out;
+  EXPECT_GT(j["injected"]["fault_to_zero_force_ms"].get<double>(), 40.0);  // a model 50 ms old is fresh
+  EXPECT_LT(j["injected"]["fault_to_zero_force_ms"].get<double>(), 100.0);
+  r = run_vasculab("haptics probe --device script:" + script + " --seconds 1 --inject nan@0.8:0.1 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_LT(j["injected"]["fault_to_zero_force_ms"].get<double>(), 20.0);
+  EXPECT_GT(j["faults"]["nan"].get<int>(), 0);
+  std::remove(script.c_str());
+}
+
+TEST(CliHapticsProbe, BadInjectionsAndDevicesAreRefusedByName) {
+  auto r = run_vasculab("haptics probe --device null --seconds 1 --inject boom@0.5");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--inject"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("stall, nan, unplug or garbage"), std::string::npos) << r.err;
+  r = run_vasculab("haptics probe --device null --seconds 1 --inject stall@5");
+  EXPECT_EQ(r.exit_code, 2);
+  r = run_vasculab("haptics probe --device null --seconds 1 --inject unplug@0.5");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("has none"), std::string::npos) << r.err;
+  r = run_vasculab("haptics probe --device teleport --seconds 1");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--device"), std::string::npos) << r.err;
 }
 
 }  // namespace

@@ -22,7 +22,7 @@ static_assert(in_off::kCrc + 2 == kInputReportSize);
 static_assert(out_off::kChannels + kMaxChannels * out_off::kChannelStride == out_off::kWatchdog);
 static_assert(out_off::kCrc + 2 == kOutputReportSize);
 
-constexpr std::uint8_t kFlagEstop = 0x01, kFlagDeadman = 0x02, kInputFlagsMask = 0x03;
+constexpr std::uint8_t kFlagEstop = 0x01, kFlagDeadman = 0x02, kFlagHomed = 0x04, kInputFlagsMask = 0x07;
 constexpr std::uint8_t kFlagEnable = 0x01, kOutputFlagsMask = 0x01;
 constexpr std::uint8_t kPedalMask = (1u << kPedalCount) - 1u;
 
@@ -104,6 +104,7 @@ DecodeStatus decode_input_body(const std::uint8_t* d, InputReport& out) {
   r.fault_cause = static_cast<FaultCause>(d[kFault]);
   r.estop = (d[kFlags] & kFlagEstop) != 0;
   r.deadman = (d[kFlags] & kFlagDeadman) != 0;
+  r.homed = (d[kFlags] & kFlagHomed) != 0;
   r.buttons = get_u16(d + kButtons);
   r.pedals = d[kPedals];
   r.syringe_ml = syringe_ul / 1e3;
@@ -166,7 +167,7 @@ DecodeStatus encode_input(const InputReport& in, std::uint8_t* out) {
   put_u16(out + kSequence, in.sequence);
   put_u32(out + kTime, in.device_time_us);
   out[kFault] = static_cast<std::uint8_t>(in.fault_cause);
-  out[kFlags] = static_cast<std::uint8_t>((in.estop ? kFlagEstop : 0) | (in.deadman ? kFlagDeadman : 0));
+  out[kFlags] = static_cast<std::uint8_t>((in.estop ? kFlagEstop : 0) | (in.deadman ? kFlagDeadman : 0) | (in.homed ? kFlagHomed : 0));
   put_u16(out + kButtons, in.buttons);
   out[kPedals] = in.pedals;
   for (std::size_t c = 0; c < kMaxChannels; ++c) {
@@ -295,5 +296,24 @@ bool InputStream::next(InputReport& out) {
 }
 
 void InputStream::reset() { *this = InputStream(); }
+
+void encode_command(Command command, std::uint8_t* out) {
+  out[0] = kCommandReportId;
+  out[1] = kProtocolVersion;
+  out[2] = static_cast<std::uint8_t>(command);
+  put_crc(out, 3);
+}
+
+DecodeStatus decode_command(const std::uint8_t* data, std::size_t len, Command& command) {
+  if (len < kCommandReportSize) return DecodeStatus::kShort;
+  if (len > kCommandReportSize) return DecodeStatus::kLong;
+  if (data[0] != kCommandReportId) return DecodeStatus::kWrongReportId;
+  if (!crc_ok(data, 3)) return DecodeStatus::kBadCrc;
+  if (data[1] != kProtocolVersion) return DecodeStatus::kBadVersion;
+  if (data[2] != static_cast<std::uint8_t>(Command::kHome) && data[2] != static_cast<std::uint8_t>(Command::kClearFault))
+    return DecodeStatus::kOutOfRange;
+  command = static_cast<Command>(data[2]);
+  return DecodeStatus::kOk;
+}
 
 }  // namespace vasculab::protocol

@@ -84,6 +84,7 @@ void expect_input_near(const InputReport& a, const InputReport& b) {
   EXPECT_EQ(a.pedals, b.pedals);
   EXPECT_EQ(a.estop, b.estop);
   EXPECT_EQ(a.deadman, b.deadman);
+  EXPECT_EQ(a.homed, b.homed);
   for (std::size_t c = 0; c < kMaxChannels; ++c) {
     EXPECT_EQ(a.channels[c].present, b.channels[c].present) << c;
     EXPECT_NEAR(a.channels[c].depth_mm, b.channels[c].depth_mm, 0.5e-3 + 1e-9) << c;
@@ -104,6 +105,7 @@ InputReport random_input(std::mt19937& rng) {
   r.pedals = static_cast<std::uint8_t>(byte(rng) & 0x0F);
   r.estop = byte(rng) & 1;
   r.deadman = byte(rng) & 1;
+  r.homed = byte(rng) & 1;
   for (auto& ch : r.channels) {
     ch.present = byte(rng) & 1;
     if (ch.present) {
@@ -325,7 +327,7 @@ TEST(Protocol, InputFieldsOutOfRange) {
   };
   const Patch patches[] = {
       {"fault cause 8", 8, 8, 1},
-      {"reserved flag bit", 9, 0x06, 1},
+      {"reserved flag bit", 9, 0x0A, 1},
       {"pedal bit 4", 12, 0x15, 1},
       {"present 2", 13, 2, 1},
       {"depth +2000.001 mm", 14, 2'000'001, 4},
@@ -636,6 +638,43 @@ TEST(InputStream, AccountsForEveryByte) {
   EXPECT_EQ(s.garbage_bytes() + s.reports() * kInputReportSize + s.buffered(), noise.size());
   EXPECT_EQ(got.size(), s.reports());
   EXPECT_LT(s.buffered(), kInputReportSize);
+}
+
+}  // namespace
+}  // namespace vasculab::protocol
+
+namespace vasculab::protocol {
+namespace {
+
+// the command feature report: bytes by hand (CRC-16/CCITT-FALSE of 03 01 01 computed independently
+// with Python's binascii.crc_hqx(bytes([3, 1, 1]), 0xFFFF)), refusals
+TEST(Protocol, CommandReportBytesAndRefusals) {
+  std::uint8_t b[kCommandReportSize];
+  encode_command(Command::kHome, b);
+  EXPECT_EQ(b[0], 0x03);
+  EXPECT_EQ(b[1], 0x01);
+  EXPECT_EQ(b[2], 0x01);
+  const std::uint16_t crc = crc16_ccitt_false(b, 3);
+  EXPECT_EQ(crc, 0xB6DC);
+  EXPECT_EQ(b[3], crc & 0xFF);
+  EXPECT_EQ(b[4], crc >> 8);
+  Command c = Command::kClearFault;
+  EXPECT_EQ(decode_command(b, sizeof b, c), DecodeStatus::kOk);
+  EXPECT_EQ(c, Command::kHome);
+  EXPECT_EQ(decode_command(b, 4, c), DecodeStatus::kShort);
+  std::uint8_t bad[kCommandReportSize];
+  std::copy(b, b + kCommandReportSize, bad);
+  bad[2] = 9;  // unknown code, CRC fixed
+  const std::uint16_t c2 = crc16_ccitt_false(bad, 3);
+  bad[3] = c2 & 0xFF;
+  bad[4] = c2 >> 8;
+  EXPECT_EQ(decode_command(bad, sizeof bad, c), DecodeStatus::kOutOfRange);
+  for (int bit = 0; bit < 8 * static_cast<int>(kCommandReportSize); ++bit) {
+    std::uint8_t f[kCommandReportSize];
+    std::copy(b, b + kCommandReportSize, f);
+    f[bit / 8] ^= static_cast<std::uint8_t>(1u << (bit % 8));
+    EXPECT_NE(decode_command(f, sizeof f, c), DecodeStatus::kOk) << bit;
+  }
 }
 
 }  // namespace

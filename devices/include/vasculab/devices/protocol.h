@@ -82,6 +82,7 @@ struct InputReport {
   double balloon_kpa = 0.0;          // balloon gauge pressure, 0.1 kPa resolution, -100 .. 3000 kPa
   bool estop = false;                // the emergency stop is pressed
   bool deadman = false;              // the dead-man switch is held (motors may run)
+  bool homed = false;                // the device has found its reference positions since power-up
 };
 
 /// One channel's commanded haptic load.
@@ -167,5 +168,19 @@ class InputStream {
   std::uint64_t sequence_gaps_ = 0;
   std::uint64_t reports_ = 0;
 };
+
+/// The command feature report (host -> device, a HID SET_FEATURE), ID 0x03, 5 bytes: report ID,
+/// version, command code, CRC-16/CCITT-FALSE of bytes 0-2 (little-endian).
+inline constexpr std::uint8_t kCommandReportId = 0x03;
+inline constexpr std::size_t kCommandReportSize = 5;
+enum class Command : std::uint8_t {
+  kHome = 1,        // find the reference positions; the input report's homed flag rises when done
+  kClearFault = 2,  // leave the fault state (the fault cause returns to 0 once its reason is gone)
+};
+/// Writes the command report for `command` into out (kCommandReportSize bytes).
+void encode_command(Command command, std::uint8_t* out);
+/// Reads a command report: kOk with `command` set, or the first problem (length, ID, CRC, version,
+/// an unknown command code as kOutOfRange).
+DecodeStatus decode_command(const std::uint8_t* data, std::size_t len, Command& command);
 
 }  // namespace vasculab::protocol

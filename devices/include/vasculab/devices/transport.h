@@ -48,9 +48,9 @@ DeviceSelector parse_device_selector(const std::string& text, const std::string&
 std::string format_device_selector(const DeviceSelector& selector);
 
 /// The abstract transport. Implementations close themselves in their destructors; close() is
-/// idempotent. Calls on one transport may come from two threads (the loop reading and writing,
-/// another thread opening, closing or asking for the last error); read() and write() from the same
-/// thread at a time.
+/// idempotent. One thread at a time calls read() and write() (the loop); last_error(),
+/// description() and is_open() may be called from any thread. open() and close() must not run
+/// while the loop is inside read() or write() (stop the loop first); MockTransport alone allows it.
 class Transport {
  public:
   virtual ~Transport() = default;

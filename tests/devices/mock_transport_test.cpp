@@ -8,6 +8,15 @@
 #include <thread>
 #include <vector>
 
+#include "malloc_count.h"
+
+// weak: devices_tests counts allocations only once it links support/malloc_count.cpp
+namespace vasculab::test {
+bool malloc_counting_available() __attribute__((weak));
+void start_counting_mallocs() __attribute__((weak));
+long stop_counting_mallocs() __attribute__((weak));
+}  // namespace vasculab::test
+
 namespace vasculab {
 namespace {
 
@@ -310,6 +319,29 @@ TEST(MockTransport, ReadingWhileAnotherThreadInjects) {
   done = true;
   loop.join();
   EXPECT_GT(mock.stats().reports_read, before);
+}
+
+TEST(MockTransport, SteadyStateReadAndWriteDoNotAllocate) {
+  if (&test::malloc_counting_available == nullptr || !test::malloc_counting_available()) {
+    GTEST_SKIP() << "allocation counting needs support/malloc_count.cpp linked into devices_tests "
+                    "(and no sanitizer)";
+  }
+  MockTransport mock;
+  mock.open();
+  mock.corrupt_next(1000);
+  mock.set_drop_every(7);
+  const uint8_t report[] = {1, 2, 3, 4};
+  uint8_t buf[64];
+  size_t length = 0;
+  test::start_counting_mallocs();
+  for (int i = 0; i < 1000; ++i) {
+    mock.device_push_input(report, sizeof(report));
+    mock.read(buf, sizeof(buf), length, 0);
+    mock.write(report, sizeof(report));
+    mock.device_pop_output(buf, sizeof(buf), length);
+  }
+  mock.read(buf, sizeof(buf), length, 0);  // a timeout
+  EXPECT_EQ(test::stop_counting_mallocs(), 0);
 }
 
 }  // namespace

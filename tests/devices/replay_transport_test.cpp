@@ -8,8 +8,16 @@
 #include <memory>
 #include <vector>
 
+#include "malloc_count.h"
 #include "test_support.h"
 #include "vasculab/devices/mock_transport.h"
+
+// weak: devices_tests counts allocations only once it links support/malloc_count.cpp
+namespace vasculab::test {
+bool malloc_counting_available() __attribute__((weak));
+void start_counting_mallocs() __attribute__((weak));
+long stop_counting_mallocs() __attribute__((weak));
+}  // namespace vasculab::test
 
 namespace vasculab {
 namespace {
@@ -159,6 +167,38 @@ TEST(RecordingTransport, PassesWritesAndFeaturesThrough) {
   EXPECT_EQ(device->device_pop_output(), (Bytes{4, 5}));
   EXPECT_EQ(recording.set_feature(out, 2), TransportStatus::kOk);
   EXPECT_NE(recording.description().find("mock"), std::string::npos);
+}
+
+TEST(RecordingTransport, SteadyStateRecordAndReplayDoNotAllocate) {
+  if (&test::malloc_counting_available == nullptr || !test::malloc_counting_available()) {
+    GTEST_SKIP() << "allocation counting needs support/malloc_count.cpp linked into devices_tests "
+                    "(and no sanitizer)";
+  }
+  const std::filesystem::path path = test::scratch_dir() / "alloc.vdr";
+  auto mock = std::make_unique<MockTransport>();
+  MockTransport* device = mock.get();
+  const uint8_t report[] = {1, 2, 3, 4, 5, 6, 7, 8};
+  uint8_t buf[64];
+  size_t length = 0;
+  {
+    RecordingTransport recording(std::move(mock), path, [] { return int64_t(0); });
+    recording.open();
+    device->device_push_input(report, sizeof(report));
+    recording.read(buf, sizeof(buf), length, 0);  // the first write allocates stdio's buffer
+    test::start_counting_mallocs();
+    for (int i = 0; i < 1000; ++i) {
+      device->device_push_input(report, sizeof(report));
+      recording.read(buf, sizeof(buf), length, 0);
+    }
+    EXPECT_EQ(test::stop_counting_mallocs(), 0);
+  }
+  ReplayTransport replay(path, [] { return int64_t(0); });
+  replay.open();
+  test::start_counting_mallocs();
+  while (replay.read(buf, sizeof(buf), length, 0) == TransportStatus::kOk) {
+  }
+  EXPECT_EQ(test::stop_counting_mallocs(), 0);
+  EXPECT_EQ(replay.position(), 1001u);
 }
 
 }  // namespace

@@ -44,12 +44,6 @@ std::string narrow(const wchar_t* text) {
   return buffer;
 }
 
-std::wstring widen(const std::string& text) {
-  std::wstring out;
-  for (unsigned char c : text) out.push_back(wchar_t(c));
-  return out;
-}
-
 }  // namespace
 
 std::vector<DeviceInfo> enumerate_hid(uint16_t vid, uint16_t pid) {
@@ -104,20 +98,26 @@ TransportStatus HidapiTransport::open() {
     h.error.set("hidapi %s: hid_init failed", h.name.c_str());
     return TransportStatus::kError;
   }
-  // look first, so that "not present" and "present but not openable" read differently
-  if (enumerate_hid(h.selector.vendor_id, h.selector.product_id).empty()) {
-    h.error.set("hidapi %s: no HID device with that VID:PID is connected (enumerate_hid lists them)",
-                h.name.c_str());
+  // enumerate everything and match here: the path then says which device, and "not present"
+  // reads differently from "present but not openable"
+  std::string path;
+  for (const DeviceInfo& d : enumerate_hid()) {
+    if (d.vendor_id != h.selector.vendor_id || d.product_id != h.selector.product_id) continue;
+    if (!h.selector.serial.empty() && d.serial != h.selector.serial) continue;
+    path = d.path;
+    break;
+  }
+  if (path.empty()) {
+    h.error.set("hidapi %s: no HID device with that VID:PID%s is connected (enumerate_hid lists them)",
+                h.name.c_str(), h.selector.serial.empty() ? "" : " and serial");
     return TransportStatus::kError;
   }
-  const std::wstring serial = widen(h.selector.serial);
-  h.device = hid_open(h.selector.vendor_id, h.selector.product_id,
-                      h.selector.serial.empty() ? nullptr : serial.c_str());
+  h.device = hid_open_path(path.c_str());
   if (h.device == nullptr) {
     char reason[256];
     narrow_into(hid_error(nullptr), reason, sizeof(reason));
-    h.error.set("hidapi %s: cannot open the device (%s); check the serial and the permissions of "
-                "/dev/hidraw* (a udev rule)", h.name.c_str(), reason[0] != 0 ? reason : "no reason given");
+    h.error.set("hidapi %s: cannot open %s (%s); check the permissions of /dev/hidraw* (a udev rule)",
+                h.name.c_str(), path.c_str(), reason[0] != 0 ? reason : "no reason given");
     return TransportStatus::kError;
   }
   h.disconnected = false;

@@ -4,12 +4,16 @@ add_library(vasculab_devices STATIC ${VASCULAB_DEVICES_SOURCES})
 add_library(vasculab::devices ALIAS vasculab_devices)
 target_include_directories(vasculab_devices PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 
-# the USB stacks stay private: only hidapi_transport.cpp and libusb_transport.cpp include them
+# the USB stacks stay private: only hidapi_transport.cpp and libusb_transport.cpp include them.
+# cmake/Dependencies.cmake already defines PkgConfig::HIDAPI, but for hidapi-libusb; the
+# transport wants the hidraw backend, so it gets its own prefix (PkgConfig::VASCULAB_HIDRAW).
 find_package(PkgConfig REQUIRED)
 find_package(Threads REQUIRED)
-pkg_check_modules(HIDAPI REQUIRED IMPORTED_TARGET hidapi-hidraw)
-pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
+pkg_check_modules(VASCULAB_HIDRAW REQUIRED IMPORTED_TARGET hidapi-hidraw)
+if(NOT TARGET PkgConfig::LIBUSB)
+  pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
+endif()
 
 target_link_libraries(vasculab_devices PUBLIC vasculab::common Threads::Threads
-  PRIVATE CLI11::CLI11 PkgConfig::HIDAPI PkgConfig::LIBUSB)
+  PRIVATE CLI11::CLI11 PkgConfig::VASCULAB_HIDRAW PkgConfig::LIBUSB)
 vasculab_warnings(vasculab_devices)

@@ -18,7 +18,6 @@ find_package(glfw3 3.3 REQUIRED)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(HIDAPI REQUIRED IMPORTED_TARGET hidapi-libusb)
 pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
 
 # TetGen 1.5 ships no CMake or pkg-config file on Debian: find it by hand.

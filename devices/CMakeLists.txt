@@ -5,8 +5,7 @@ add_library(vasculab::devices ALIAS vasculab_devices)
 target_include_directories(vasculab_devices PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 
 # the USB stacks stay private: only hidapi_transport.cpp and libusb_transport.cpp include them.
-# cmake/Dependencies.cmake already defines PkgConfig::HIDAPI, but for hidapi-libusb; the
-# transport wants the hidraw backend, so it gets its own prefix (PkgConfig::VASCULAB_HIDRAW).
+# hidapi's hidraw backend (not hidapi-libusb): the kernel's HID driver keeps the device.
 find_package(PkgConfig REQUIRED)
 find_package(Threads REQUIRED)
 pkg_check_modules(VASCULAB_HIDRAW REQUIRED IMPORTED_TARGET hidapi-hidraw)

@@ -42,7 +42,7 @@ endif()
 # one foo_test.cpp per devices/src/foo.cpp and per haptics/src/foo.cpp
 file(GLOB VASCULAB_DEVICES_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/devices/*_test.cpp)
 if(VASCULAB_DEVICES_TESTS)
-  vasculab_test_suite(devices_tests SOURCES ${VASCULAB_DEVICES_TESTS} LIBS vasculab::devices)
+  vasculab_test_suite(devices_tests SOURCES ${VASCULAB_DEVICES_TESTS} support/malloc_count.cpp LIBS vasculab::devices)
 endif()
 file(GLOB VASCULAB_HAPTICS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/haptics/*_test.cpp)
 if(VASCULAB_HAPTICS_TESTS)

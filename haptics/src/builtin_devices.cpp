@@ -8,6 +8,8 @@
 #include <sstream>
 
 #include "vasculab/common/error.h"
+#include "vasculab/devices/hidapi_transport.h"
+#include "vasculab/devices/libusb_transport.h"
 
 namespace vasculab {
 
@@ -244,14 +246,57 @@ std::unique_ptr<HapticDevice> make_script_device(DeviceScript script, std::strin
   return std::make_unique<ScriptDevice>(std::move(script), std::move(name));
 }
 
+namespace {
+
+// the emulator's transport, its device set before anything reads
+std::unique_ptr<Transport> emulator_transport(DeviceEmulator& emu) {
+  auto m = std::make_unique<MockTransport>();
+  m->set_device(&emu);
+  return m;
+}
+
+DeviceCapabilities protocol_capabilities(const std::string& kind, const std::string& name, int channels, double max_force_N,
+                                         double max_torque_Nmm) {
+  DeviceCapabilities c;
+  c.kind = kind;
+  c.name = name;
+  c.vid = kReferenceVid;
+  c.pid = kReferencePid;
+  c.channels = channels;
+  for (int i = 0; i < channels; ++i) c.channel[i] = ChannelCapabilities{max_force_N, max_torque_Nmm, 1e-3, 1e-6};
+  c.force_feedback = true;
+  c.buttons = 16;
+  return c;
+}
+
+}  // namespace
+
+EmulatorDevice::EmulatorDevice(EmulatorOptions options)
+    : EmulatorHolder(std::move(options)),
+      ProtocolDevice(emulator_transport(*EmulatorHolder::emulator),
+                     protocol_capabilities("emulator", "software device (reference protocol, mock transport)",
+                                           EmulatorHolder::emulator->options().channels, EmulatorHolder::emulator->options().max_force_N,
+                                           EmulatorHolder::emulator->options().max_torque_Nmm)) {}
+
 std::unique_ptr<HapticDevice> open_device(const std::string& spec) {
   if (spec == "null") return make_null_device();
+  if (spec == "emulator") return std::make_unique<EmulatorDevice>();
+  if (spec.rfind("hid:", 0) == 0) {
+    const DeviceSelector sel = parse_device_selector(spec.substr(4), "--device");
+    return std::make_unique<ProtocolDevice>(std::make_unique<HidapiTransport>(sel),
+                                            protocol_capabilities("hid", "HID device " + format_device_selector(sel), 3, 30.0, 1000.0));
+  }
+  if (spec.rfind("usb:", 0) == 0) {
+    const DeviceSelector sel = parse_device_selector(spec.substr(4), "--device");
+    return std::make_unique<ProtocolDevice>(std::make_unique<LibusbTransport>(sel),
+                                            protocol_capabilities("usb", "USB device " + format_device_selector(sel), 3, 30.0, 1000.0));
+  }
   if (spec.rfind("script:", 0) == 0) {
     const std::string path = spec.substr(7);
     if (path.empty()) throw InputError("--device", "script: needs a file (script:FILE)");
     return make_script_device(load_device_script(path), path);
   }
-  throw InputError("--device", "is '" + spec + "'; accepted: null, script:FILE");
+  throw InputError("--device", "is '" + spec + "'; accepted: null, script:FILE, emulator, hid:VID:PID[:SERIAL], usb:VID:PID");
 }
 
 std::vector<DeviceListing> list_devices() {
@@ -261,6 +306,31 @@ std::vector<DeviceListing> list_devices() {
     l.spec = "null";
     l.description = "no device: no channels, nothing moves, no forces";
     l.capabilities = make_null_device()->capabilities();
+    out.push_back(l);
+  }
+  {
+    DeviceListing l;
+    l.spec = "emulator";
+    l.description = "a software device speaking the reference protocol (devices/PROTOCOL.md) behind the mock transport: a hand moving two instruments";
+    l.capabilities = EmulatorDevice().capabilities();
+    out.push_back(l);
+  }
+  // hardware speaking the reference protocol, as connected now
+  for (const DeviceInfo& d : enumerate_hid(kReferenceVid, kReferencePid)) {
+    DeviceListing l;
+    l.spec = "hid:" + format_device_selector(DeviceSelector{d.vendor_id, d.product_id, d.serial});
+    l.description = d.manufacturer + " " + d.product + " (" + d.path + ")";
+    l.builtin = false;
+    l.capabilities = protocol_capabilities("hid", d.product, 3, 30.0, 1000.0);
+    l.capabilities.serial = d.serial;
+    out.push_back(l);
+  }
+  for (const DeviceInfo& d : enumerate_usb(kReferenceVid, kReferencePid)) {
+    DeviceListing l;
+    l.spec = "usb:" + format_device_selector(DeviceSelector{d.vendor_id, d.product_id, {}});
+    l.description = d.manufacturer + " " + d.product + " (" + d.path + ")";
+    l.builtin = false;
+    l.capabilities = protocol_capabilities("usb", d.product, 3, 30.0, 1000.0);
     out.push_back(l);
   }
   {

@@ -96,8 +96,8 @@ void register_probe(CLI::App& haptics) {
       "probe",
       "Run the 1 kHz haptic loop against a device, rendering a virtual spring (--stiffness N/mm) around where the device "
       "starts, published by a simulated simulation thread at 500 Hz; with --inject, a fault at T s (for DURATION s): stall "
-      "(the simulation stops publishing), nan (it publishes a non-finite model), unplug and garbage (the device's transport; "
-      "devices with one only). Prints rate_hz, period_us_p50, period_us_p99, period_us_max, overruns, max_force_N, the "
+      "(the simulation stops publishing), nan (it publishes a non-finite model), unplug (the cable; re-plugged after "
+      "DURATION, which needs homing again) and garbage (every report garbled), the last two on the emulator only. Prints rate_hz, period_us_p50, period_us_p99, period_us_max, overruns, max_force_N, the "
       "faults seen and, for the injected fault, fault_to_zero_force_ms.");
   sub->add_option("--device", a->device, "the device (see `vasculab devices`)")->required();
   sub->add_option("--seconds", a->seconds, "how long to run, s")->check(CLI::Range(0.01, 3600.0));
@@ -111,11 +111,12 @@ void register_probe(CLI::App& haptics) {
       inj = parse_injection(a->inject);
       if (inj.at_s >= a->seconds)
         throw InputError("--inject", "at " + std::to_string(inj.at_s) + " s is not within the run of --seconds " + std::to_string(a->seconds));
-      if (inj.kind == "unplug" || inj.kind == "garbage")
-        throw InputError("--inject", "fault '" + inj.kind + "' acts on a device's transport; the device '" + a->device +
-                                         "' has none (accepted for it: stall, nan)");
     }
     std::unique_ptr<HapticDevice> device = open_device(a->device);
+    auto* emulated = dynamic_cast<EmulatorDevice*>(device.get());
+    if (injecting && (inj.kind == "unplug" || inj.kind == "garbage") && !emulated)
+      throw InputError("--inject", "fault '" + inj.kind + "' acts on a device's transport, which only the emulator lets us " +
+                                       "unplug or garble; the device '" + a->device + "' accepts: stall, nan");
     if (!device->connect()) throw RuntimeError("the device '" + a->device + "' could not be connected");
     device->home();
     SafetyLimits limits;
@@ -131,14 +132,25 @@ void register_probe(CLI::App& haptics) {
     const int64_t end = t0 + static_cast<int64_t>(a->seconds * 1e6);
     const int64_t inj_at = t0 + static_cast<int64_t>(inj.at_s * 1e6);
     const int64_t inj_end = inj.duration_s > 0.0 ? inj_at + static_cast<int64_t>(inj.duration_s * 1e6) : end;
-    bool marked = false;
+    bool marked = false, ended = false;
     int64_t injected_us = 0;  // when the fault actually began (the first pass at or after its time)
     for (int64_t t = clock.now_us(); t < end; t = clock.now_us()) {
       const bool in_fault = injecting && t >= inj_at && t < inj_end;
       if (in_fault && !marked) {
+        // the transport's faults first, then the mark (the runner measures from the mark)
+        if (inj.kind == "unplug") emulated->mock().unplug();
+        if (inj.kind == "garbage")
+          emulated->mock().corrupt_next(inj.duration_s > 0.0 ? static_cast<uint32_t>(std::ceil(inj.duration_s * 1000.0)) : 1000000000u);
         runner.mark_fault(t);
         marked = true;
         injected_us = t;
+      }
+      if (marked && !ended && t >= inj_end && inj.duration_s > 0.0) {
+        ended = true;
+        if (inj.kind == "unplug") {
+          emulated->emulator().power_cycle();  // it lost power with its cable: homing again
+          emulated->mock().replug();
+        }
       }
       if (runner.latest_reading(r)) {
         if (!have_start && r.homed) {

@@ -27,6 +27,14 @@ TEST(CliDevices, ListsTheBuiltInDevices) {
   }
   EXPECT_TRUE(null);
   EXPECT_TRUE(script);
+  bool emulator = false;
+  for (const auto& d : j["devices"])
+    if (d["spec"] == "emulator") {
+      emulator = true;
+      EXPECT_EQ(d["capabilities"]["channels"], 2);
+      EXPECT_TRUE(d["capabilities"]["force_feedback"].get<bool>());
+    }
+  EXPECT_TRUE(emulator);
   r = run_vasculab("devices");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("null"), std::string::npos) << r.out;
@@ -68,10 +76,24 @@ TEST(CliHapticsProbe, BadInjectionsAndDevicesAreRefusedByName) {
   EXPECT_EQ(r.exit_code, 2);
   r = run_vasculab("haptics probe --device null --seconds 1 --inject unplug@0.5");
   EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("has none"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("only the emulator"), std::string::npos) << r.err;
   r = run_vasculab("haptics probe --device teleport --seconds 1");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--device"), std::string::npos) << r.err;
+}
+
+TEST(CliHapticsProbe, TheEmulatorUnpluggedOrGarbledReachesZeroForce) {
+  auto r = run_vasculab("haptics probe --device emulator --seconds 1.5 --inject unplug@1:0.3 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_GT(j["max_force_N"].get<double>(), 0.5);  // the hand moves the instruments against the spring
+  ASSERT_FALSE(j["injected"]["fault_to_zero_force_ms"].is_null()) << r.out;
+  EXPECT_LT(j["injected"]["fault_to_zero_force_ms"].get<double>(), 20.0);
+  EXPECT_GT(j["faults"]["device_fault_ticks"].get<int>(), 100);  // unplugged for 0.3 s
+  r = run_vasculab("haptics probe --device emulator --seconds 1.3 --inject garbage@1:0.1 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  j = nlohmann::json::parse(r.out);
+  EXPECT_LT(j["injected"]["fault_to_zero_force_ms"].get<double>(), 30.0);
 }
 
 }  // namespace

@@ -114,12 +114,29 @@ TEST(DeviceRegistry, OpensByNameAndRefusesUnknownNames) {
     ADD_FAILURE() << "no InputError";
   } catch (const InputError& e) {
     EXPECT_EQ(e.subject(), "--device");
-    EXPECT_NE(std::string(e.what()).find("accepted: null, script:FILE"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("accepted: null, script:FILE, emulator, hid:VID:PID[:SERIAL], usb:VID:PID"), std::string::npos)
+        << e.what();
   }
   EXPECT_THROW(open_device("script:/nonexistent/x.json"), InputError);
   const auto listed = list_devices();
   ASSERT_GE(listed.size(), 2u);
   EXPECT_EQ(listed[0].spec, "null");
+}
+
+TEST(DeviceRegistry, TheEmulatorAndTheHardwareSpecs) {
+  auto e = open_device("emulator");
+  EXPECT_EQ(e->capabilities().kind, "emulator");
+  EXPECT_EQ(e->capabilities().channels, 2);
+  ASSERT_TRUE(e->connect());
+  EXPECT_EQ(e->state(), DeviceState::kHoming);  // homing is asked for on connect
+  EXPECT_THROW(open_device("hid:zz"), InputError);
+  EXPECT_THROW(open_device("usb:"), InputError);
+  // a well-formed selector for a device that is not there: it opens nothing, and says so by failing to connect
+  auto h = open_device("hid:dead:beef");
+  EXPECT_EQ(h->capabilities().kind, "hid");
+  EXPECT_FALSE(h->connect());
+  EXPECT_EQ(h->state(), DeviceState::kDisconnected);
+  h->close();
 }
 
 }  // namespace

@@ -1,7 +1,9 @@
 #pragma once
-// Devices that need no hardware: `null` (no channels, nothing moves) and `script:FILE` (an
-// insertion/roll/button timeline played against the host clock), and the registry that creates a
-// device from its name. The timeline format, "vasculab-device-script" version 1 (JSON):
+// Devices that need no hardware: `null` (no channels, nothing moves), `script:FILE` (an
+// insertion/roll/button timeline played against the host clock) and `emulator` (the software
+// device speaking the reference protocol behind the mock transport, devices/emulator.h); the
+// hardware ones `hid:VID:PID[:SERIAL]` (hidapi) and `usb:VID:PID` (libusb), speaking the same
+// protocol; and the registry that creates a device from its name. The timeline format, "vasculab-device-script" version 1 (JSON):
 //
 //   {"format": "vasculab-device-script", "format_version": 1,
 //    "channels": [                       // one entry per coaxial channel, at most 3
@@ -16,7 +18,9 @@
 #include <string>
 #include <vector>
 
+#include "vasculab/devices/emulator.h"
 #include "vasculab/haptics/device.h"
+#include "vasculab/haptics/protocol_device.h"
 
 namespace vasculab {
 
@@ -48,8 +52,28 @@ std::unique_ptr<HapticDevice> make_null_device();
 /// commands (kept: last_command) without rendering them.
 std::unique_ptr<HapticDevice> make_script_device(DeviceScript script, std::string name);
 
-/// A device by its registry name: "null", "script:FILE". InputError("--device", ...) naming the
-/// accepted names for anything else (and the file's errors for a script).
+/// The reference device's USB ids (pid.codes' test VID/PID, for development hardware).
+constexpr uint16_t kReferenceVid = 0x1209, kReferencePid = 0x0001;
+
+// the emulator is built before the protocol device and outlives it (the device's close talks to it)
+struct EmulatorHolder {
+  explicit EmulatorHolder(EmulatorOptions o) : emulator(std::make_unique<DeviceEmulator>(std::move(o))) {}
+  std::unique_ptr<DeviceEmulator> emulator;
+};
+
+/// `emulator`: a ProtocolDevice over a MockTransport with a DeviceEmulator behind it; mock() and
+/// emulator() let tests and `haptics probe --inject` unplug it or garble its reports.
+class EmulatorDevice final : private EmulatorHolder, public ProtocolDevice {
+ public:
+  explicit EmulatorDevice(EmulatorOptions options = {});
+  ~EmulatorDevice() override { close(); }
+  MockTransport& mock() { return static_cast<MockTransport&>(transport()); }
+  DeviceEmulator& emulator() { return *EmulatorHolder::emulator; }
+};
+
+/// A device by its registry name: "null", "script:FILE", "emulator", "hid:VID:PID[:SERIAL]",
+/// "usb:VID:PID". InputError("--device", ...) naming the accepted names for anything else (and the
+/// file's errors for a script, the selector's for hid and usb).
 std::unique_ptr<HapticDevice> open_device(const std::string& spec);
 
 /// The devices that can be opened now, for `vasculab devices`.

@@ -21,7 +21,7 @@ struct ProtocolDeviceOptions {
   bool home_on_connect = true;        ///< send the home command on connect and after a re-plug
 };
 
-class ProtocolDevice final : public HapticDevice {
+class ProtocolDevice : public HapticDevice {
  public:
   /// `transport` is owned; `caps` describes the device (kind, name, channels, limits).
   ProtocolDevice(std::unique_ptr<Transport> transport, DeviceCapabilities caps, ProtocolDeviceOptions options = {});

@@ -11,6 +11,9 @@
 
 #include "vasculab/haptics/builtin_devices.h"
 
+#include <atomic>
+#include <thread>
+
 namespace vasculab {
 namespace {
 
@@ -110,6 +113,51 @@ TEST(HapticRunner, ADeviceThatGoesAwayGetsZeroForceAtOnce) {
   EXPECT_EQ(s.zero_force_us, at);
   EXPECT_EQ(s.device_faults, 2);
   EXPECT_EQ(s.missed_readings, 2);
+}
+
+// the real threads: the 1 kHz loop on the emulator and a "simulation" thread publishing a spring at
+// 500 Hz for 0.4 s (make tsan runs this under ThreadSanitizer)
+TEST(HapticRunner, TheLoopAndASimulationThreadShareOnlyTheLatestValues) {
+  EmulatorDevice device;
+  ASSERT_TRUE(device.connect());
+  SafetyLimits limits;
+  HapticRunner runner(device, limits);
+  SteadyClock clock;
+  LoopOptions o;
+  o.realtime_priority = false;
+  HapticLoop loop(clock, runner, o);
+  loop.start();
+  std::atomic<bool> done{false};
+  std::thread sim([&] {
+    DeviceReading r, start;
+    bool have = false;
+    while (!done.load()) {
+      if (runner.latest_reading(r) && r.homed) {
+        if (!have) start = r;
+        have = true;
+        LocalForceModel m;
+        m.published_us = clock.now_us();
+        m.channels = 2;
+        for (int c = 0; c < 2; ++c) {
+          m.channel[c].depth_mm = r.channel[c].depth_mm;
+          m.channel[c].force_N = -0.2 * (r.channel[c].depth_mm - start.channel[c].depth_mm);
+          m.channel[c].stiffness_N_per_mm = 0.2;
+        }
+        runner.publish(m);
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  done.store(true);
+  sim.join();
+  loop.stop();
+  const RunnerStats& s = runner.stats();
+  EXPECT_GT(s.ticks, 100);
+  EXPECT_EQ(s.safety.nan_count, 0);
+  EXPECT_EQ(s.device_faults, 0);
+  EXPECT_GT(s.readings, 100);
+  EXPECT_EQ(device.state(), DeviceState::kEnabled);
 }
 
 }  // namespace

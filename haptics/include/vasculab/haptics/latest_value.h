@@ -18,11 +18,10 @@ class LatestValue {
  public:
   /// Publishes `value` (writer thread only). Wait-free.
   void publish(const T& value) {
-    const uint64_t seq = seq_.load(std::memory_order_relaxed);
+    // odd: a write is in progress (acquire: the slot's stores cannot move above it)
+    const uint64_t seq = seq_.fetch_add(1, std::memory_order_acquire);
     const size_t slot = static_cast<size_t>((seq / 2 + 1) % 2);  // the slot readers are not on
-    seq_.store(seq + 1, std::memory_order_relaxed);               // odd: a write is in progress
-    std::atomic_thread_fence(std::memory_order_release);
-    store(slot, value);
+    store(slot, value);                                           // release stores
     seq_.store(seq + 2, std::memory_order_release);               // even: slot (seq / 2 + 1) % 2 is current
   }
 
@@ -35,8 +34,7 @@ class LatestValue {
       const uint64_t before = seq_.load(std::memory_order_acquire);
       const uint64_t stable = before & ~uint64_t{1};
       if (stable == 0) return false;
-      load(static_cast<size_t>((stable / 2) % 2), out);
-      std::atomic_thread_fence(std::memory_order_acquire);
+      load(static_cast<size_t>((stable / 2) % 2), out);  // acquire loads: the check below stays after them
       const uint64_t after = seq_.load(std::memory_order_relaxed);
       // slot k % 2 is written again only by write k + 2, which starts at sequence 2 k + 3
       if (after <= stable + 2) return true;
@@ -47,16 +45,18 @@ class LatestValue {
   uint64_t published() const { return seq_.load(std::memory_order_acquire) / 2; }
 
  private:
-  // word-wise relaxed atomic copies, so the overlapping read and write are not a data race
+  // word-wise atomic copies, so an overlapping read and write are not a data race: a reader that
+  // sees a word of a later write (release store, acquire load) also sees that write's odd sequence
+  // number. No fences: ThreadSanitizer does not model them
   static constexpr size_t kWords = (sizeof(T) + sizeof(uint64_t) - 1) / sizeof(uint64_t);
   void store(size_t slot, const T& value) {
     uint64_t words[kWords] = {};
     __builtin_memcpy(words, &value, sizeof(T));
-    for (size_t i = 0; i < kWords; ++i) slots_[slot][i].store(words[i], std::memory_order_relaxed);
+    for (size_t i = 0; i < kWords; ++i) slots_[slot][i].store(words[i], std::memory_order_release);
   }
   void load(size_t slot, T& out) const {
     uint64_t words[kWords];
-    for (size_t i = 0; i < kWords; ++i) words[i] = slots_[slot][i].load(std::memory_order_relaxed);
+    for (size_t i = 0; i < kWords; ++i) words[i] = slots_[slot][i].load(std::memory_order_acquire);
     __builtin_memcpy(&out, words, sizeof(T));
   }
   std::atomic<uint64_t> seq_{0};

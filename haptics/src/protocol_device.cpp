@@ -5,6 +5,8 @@
 
 namespace vasculab {
 
+static_assert(protocol::kMaxChannels == kMaxDeviceChannels, "the protocol and the device abstraction disagree on the channels");
+
 ProtocolDevice::ProtocolDevice(std::unique_ptr<Transport> transport, DeviceCapabilities caps, ProtocolDeviceOptions options)
     : transport_(std::move(transport)), caps_(std::move(caps)), o_(options) {}
 

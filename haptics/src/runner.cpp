@@ -6,6 +6,9 @@
 
 namespace vasculab {
 
+// the safety chain's, the device's and the protocol's channel counts are one number
+static_assert(kMaxChannels == kMaxDeviceChannels, "safety.h and device.h disagree on the channels");
+
 HapticRunner::HapticRunner(HapticDevice& device, const SafetyLimits& limits, bool auto_enable)
     : device_(device), limits_(limits), auto_enable_(auto_enable) {
   validate_safety_limits(limits_);

@@ -10,6 +10,7 @@
 #include "vasculab/common/error.h"
 #include "vasculab/devices/hidapi_transport.h"
 #include "vasculab/devices/libusb_transport.h"
+#include "vasculab/devices/replay_transport.h"
 
 namespace vasculab {
 
@@ -281,6 +282,15 @@ EmulatorDevice::EmulatorDevice(EmulatorOptions options)
 std::unique_ptr<HapticDevice> open_device(const std::string& spec) {
   if (spec == "null") return make_null_device();
   if (spec == "emulator") return std::make_unique<EmulatorDevice>();
+  if (spec.rfind("replay:", 0) == 0) {
+    const std::string path = spec.substr(7);
+    if (path.empty()) throw InputError("--device", "replay: needs a record file (replay:FILE)");
+    ProtocolDeviceOptions o;
+    o.reconnect = false;       // the record's end is the device's end
+    o.home_on_connect = false; // a record takes no commands: its reports say whether it was homed
+    return std::make_unique<ProtocolDevice>(std::make_unique<ReplayTransport>(path),
+                                            protocol_capabilities("replay", "replay of " + path, 3, 0.0, 0.0), o);
+  }
   if (spec.rfind("hid:", 0) == 0) {
     const DeviceSelector sel = parse_device_selector(spec.substr(4), "--device");
     return std::make_unique<ProtocolDevice>(std::make_unique<HidapiTransport>(sel),
@@ -296,7 +306,7 @@ std::unique_ptr<HapticDevice> open_device(const std::string& spec) {
     if (path.empty()) throw InputError("--device", "script: needs a file (script:FILE)");
     return make_script_device(load_device_script(path), path);
   }
-  throw InputError("--device", "is '" + spec + "'; accepted: null, script:FILE, emulator, hid:VID:PID[:SERIAL], usb:VID:PID");
+  throw InputError("--device", "is '" + spec + "'; accepted: null, script:FILE, replay:FILE, emulator, hid:VID:PID[:SERIAL], usb:VID:PID");
 }
 
 std::vector<DeviceListing> list_devices() {
@@ -331,6 +341,14 @@ std::vector<DeviceListing> list_devices() {
     l.description = d.manufacturer + " " + d.product + " (" + d.path + ")";
     l.builtin = false;
     l.capabilities = protocol_capabilities("usb", d.product, 3, 30.0, 1000.0);
+    out.push_back(l);
+  }
+  {
+    DeviceListing l;
+    l.spec = "replay:FILE";
+    l.description = "device input reports recorded in a vasculab-device-record file (.vdr), played back in real time; forces not rendered";
+    l.capabilities.kind = "replay";
+    l.capabilities.name = "recorded device";
     out.push_back(l);
   }
   {

@@ -50,7 +50,7 @@ bool ProtocolDevice::poll(int64_t now_us, DeviceReading& out) {
   if (state() == DeviceState::kDisconnected) {
     // unplugged: re-open now and then (this may allocate, while unplugged only); a device the
     // host closed stays closed
-    if (closed_ || now_us - last_reconnect_us_ < o_.reconnect_us) return false;
+    if (closed_ || !o_.reconnect || now_us - last_reconnect_us_ < o_.reconnect_us) return false;
     last_reconnect_us_ = now_us;
     transport_->close();
     if (transport_->open() != TransportStatus::kOk) return false;
@@ -96,7 +96,8 @@ bool ProtocolDevice::poll(int64_t now_us, DeviceReading& out) {
     set_state(r.homed ? DeviceState::kReady : DeviceState::kConnected);
     if (!r.homed && o_.home_on_connect) home();
   }
-  if (state() == DeviceState::kHoming && r.homed) set_state(DeviceState::kReady);
+  // homed: Ready (also a device that was homed before we connected, or a replay of one)
+  if ((state() == DeviceState::kHoming || state() == DeviceState::kConnected) && r.homed) set_state(DeviceState::kReady);
   if (!r.homed && (state() == DeviceState::kReady || state() == DeviceState::kEnabled)) set_state(DeviceState::kConnected);
   DeviceReading& d = last_;
   d.time_us = now_us;

@@ -164,23 +164,26 @@ TEST(LatestValue, AReaderNeverSeesATornValueAndEndsOnTheLastOne) {
   Pair p{};
   EXPECT_FALSE(box.read(p));
   constexpr int64_t kWrites = 200000;
-  std::atomic<bool> done{false};
+  std::atomic<bool> started{false};
   std::atomic<int64_t> torn{0}, reads{0};
+  // the reader runs until it has seen the last value; the writer starts once the reader runs
   std::thread reader([&] {
     Pair q{};
     int64_t last = 0;
-    while (!done.load()) {
+    started.store(true);
+    for (;;) {
       if (!box.read(q)) continue;
       ++reads;
       if (q.a != q.b || q.c[5] != static_cast<double>(q.a) || q.a < last) ++torn;
       last = q.a;
+      if (q.a == kWrites) break;
     }
   });
+  while (!started.load()) std::this_thread::yield();
   for (int64_t i = 1; i <= kWrites; ++i) {
     Pair w{i, i, {0, 0, 0, 0, 0, static_cast<double>(i)}};
     box.publish(w);
   }
-  done.store(true);
   reader.join();
   EXPECT_EQ(torn.load(), 0);
   EXPECT_GT(reads.load(), 0);

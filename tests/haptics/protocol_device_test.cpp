@@ -7,6 +7,10 @@
 #include <gtest/gtest.h>
 
 #include "vasculab/devices/emulator.h"
+#include "vasculab/devices/replay_transport.h"
+
+#include <cstdio>
+#include <vector>
 
 namespace vasculab {
 namespace {
@@ -116,6 +120,46 @@ TEST(ProtocolDevice, GarbledReportsAndAStalledStreamFaultItUntilTheStreamReturns
   EXPECT_EQ(rig.dev->state(), DeviceState::kFaulted);
   EXPECT_EQ(rig.dev->fault(), DeviceFault::kTimeout);
   EXPECT_EQ(rig.events(), "faulted,faulted,");
+}
+
+// a session recorded through a RecordingTransport plays back through a ReplayTransport as the same
+// readings at the same times, the replay Ready from its reports' homed flag, and its end is final
+TEST(ProtocolDevice, ARecordedSessionReplaysTheSameReadings) {
+  const std::string path = ::testing::TempDir() + "/vasculab_protocol_device.vdr";
+  int64_t t = 0;
+  auto clock = [&t] { return t; };
+  std::vector<double> recorded;
+  {
+    EmulatorOptions eo;
+    eo.clock_us = clock;
+    DeviceEmulator emu(eo);
+    auto mock = std::make_unique<MockTransport>();
+    mock->set_device(&emu);
+    ProtocolDevice dev(std::make_unique<RecordingTransport>(std::move(mock), path, clock), DeviceCapabilities{});
+    ASSERT_TRUE(dev.connect());
+    for (int i = 0; i < 400; ++i, t += 1000) {
+      DeviceReading r;
+      if (dev.poll(t, r) && r.homed) recorded.push_back(r.channel[0].depth_mm);
+    }
+    dev.close();  // commits the record
+  }
+  ASSERT_GT(recorded.size(), 150u);
+  t = 0;
+  ProtocolDeviceOptions o;
+  o.reconnect = false;
+  o.home_on_connect = false;
+  DeviceCapabilities caps;
+  caps.channels = 2;
+  ProtocolDevice replay(std::make_unique<ReplayTransport>(path, clock), caps, o);
+  ASSERT_TRUE(replay.connect());
+  std::vector<double> played;
+  for (int i = 0; i < 600; ++i, t += 1000) {
+    DeviceReading r;
+    if (replay.poll(t, r) && r.homed) played.push_back(r.channel[0].depth_mm);
+  }
+  EXPECT_EQ(played, recorded);
+  EXPECT_EQ(replay.state(), DeviceState::kDisconnected);  // the end of the record, not re-opened
+  std::remove(path.c_str());
 }
 
 }  // namespace

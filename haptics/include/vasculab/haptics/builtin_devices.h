@@ -71,8 +71,8 @@ class EmulatorDevice final : private EmulatorHolder, public ProtocolDevice {
   DeviceEmulator& emulator() { return *EmulatorHolder::emulator; }
 };
 
-/// A device by its registry name: "null", "script:FILE", "emulator", "hid:VID:PID[:SERIAL]",
-/// "usb:VID:PID". InputError("--device", ...) naming the accepted names for anything else (and the
+/// A device by its registry name: "null", "script:FILE", "replay:FILE" (a .vdr record of input
+/// reports, devices/replay_transport.h), "emulator", "hid:VID:PID[:SERIAL]", "usb:VID:PID". InputError("--device", ...) naming the accepted names for anything else (and the
 /// file's errors for a script, the selector's for hid and usb).
 std::unique_ptr<HapticDevice> open_device(const std::string& spec);
 

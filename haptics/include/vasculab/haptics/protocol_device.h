@@ -19,6 +19,7 @@ struct ProtocolDeviceOptions {
   int64_t reconnect_us = 100000;      ///< while unplugged, try to re-open this often
   uint16_t watchdog_ms = 100;         ///< the device zeroes its motors when we are silent this long
   bool home_on_connect = true;        ///< send the home command on connect and after a re-plug
+  bool reconnect = true;              ///< re-open an unplugged transport (false: a replay's end is final)
 };
 
 class ProtocolDevice : public HapticDevice {

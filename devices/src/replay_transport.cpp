@@ -137,6 +137,11 @@ void RecordingTransport::close() {
   impl_->finish();
 }
 
+TransportStatus RecordingTransport::reopen() {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->inner->reopen();
+}
+
 bool RecordingTransport::is_open() const { return impl_->inner->is_open(); }
 
 TransportStatus RecordingTransport::read(uint8_t* buf, size_t capacity, size_t& length, int timeout_ms) {

@@ -249,11 +249,10 @@ std::unique_ptr<HapticDevice> make_script_device(DeviceScript script, std::strin
 
 namespace {
 
-// the emulator's transport, its device set before anything reads
-std::unique_ptr<Transport> emulator_transport(DeviceEmulator& emu) {
-  auto m = std::make_unique<MockTransport>();
-  m->set_device(&emu);
-  return m;
+// the transport itself, or a recorder around it
+std::unique_ptr<Transport> maybe_recorded(std::unique_ptr<Transport> t, const std::string& record_path) {
+  if (record_path.empty()) return t;
+  return std::make_unique<RecordingTransport>(std::move(t), record_path);
 }
 
 DeviceCapabilities protocol_capabilities(const std::string& kind, const std::string& name, int channels, double max_force_N,
@@ -272,16 +271,26 @@ DeviceCapabilities protocol_capabilities(const std::string& kind, const std::str
 
 }  // namespace
 
-EmulatorDevice::EmulatorDevice(EmulatorOptions options)
+EmulatorHolder::EmulatorHolder(EmulatorOptions o)
+    : emulator(std::make_unique<DeviceEmulator>(std::move(o))), owned_mock(std::make_unique<MockTransport>()) {
+  mock = owned_mock.get();
+  mock->set_device(emulator.get());
+}
+
+EmulatorDevice::EmulatorDevice(EmulatorOptions options, const std::string& record_path)
     : EmulatorHolder(std::move(options)),
-      ProtocolDevice(emulator_transport(*EmulatorHolder::emulator),
+      ProtocolDevice(maybe_recorded(std::move(EmulatorHolder::owned_mock), record_path),
                      protocol_capabilities("emulator", "software device (reference protocol, mock transport)",
                                            EmulatorHolder::emulator->options().channels, EmulatorHolder::emulator->options().max_force_N,
                                            EmulatorHolder::emulator->options().max_torque_Nmm)) {}
 
-std::unique_ptr<HapticDevice> open_device(const std::string& spec) {
+std::unique_ptr<HapticDevice> open_device(const std::string& spec, const std::string& record_path) {
+  const bool has_transport = spec == "emulator" || spec.rfind("hid:", 0) == 0 || spec.rfind("usb:", 0) == 0;
+  if (!record_path.empty() && !has_transport)
+    throw InputError("--record", "records a device's input reports from its transport, which '" + spec +
+                                     "' does not have; accepted with: emulator, hid:VID:PID[:SERIAL], usb:VID:PID");
   if (spec == "null") return make_null_device();
-  if (spec == "emulator") return std::make_unique<EmulatorDevice>();
+  if (spec == "emulator") return std::make_unique<EmulatorDevice>(EmulatorOptions{}, record_path);
   if (spec.rfind("replay:", 0) == 0) {
     const std::string path = spec.substr(7);
     if (path.empty()) throw InputError("--device", "replay: needs a record file (replay:FILE)");
@@ -293,12 +302,12 @@ std::unique_ptr<HapticDevice> open_device(const std::string& spec) {
   }
   if (spec.rfind("hid:", 0) == 0) {
     const DeviceSelector sel = parse_device_selector(spec.substr(4), "--device");
-    return std::make_unique<ProtocolDevice>(std::make_unique<HidapiTransport>(sel),
+    return std::make_unique<ProtocolDevice>(maybe_recorded(std::make_unique<HidapiTransport>(sel), record_path),
                                             protocol_capabilities("hid", "HID device " + format_device_selector(sel), 3, 30.0, 1000.0));
   }
   if (spec.rfind("usb:", 0) == 0) {
     const DeviceSelector sel = parse_device_selector(spec.substr(4), "--device");
-    return std::make_unique<ProtocolDevice>(std::make_unique<LibusbTransport>(sel),
+    return std::make_unique<ProtocolDevice>(maybe_recorded(std::make_unique<LibusbTransport>(sel), record_path),
                                             protocol_capabilities("usb", "USB device " + format_device_selector(sel), 3, 30.0, 1000.0));
   }
   if (spec.rfind("script:", 0) == 0) {

@@ -88,7 +88,7 @@ void register_probe(CLI::App& haptics) {
   struct Args {
     std::string device;
     double seconds = 5.0, stiffness = 0.2;
-    std::string inject;
+    std::string inject, record;
     bool json = false;
   };
   auto a = std::make_shared<Args>();
@@ -103,6 +103,9 @@ void register_probe(CLI::App& haptics) {
   sub->add_option("--seconds", a->seconds, "how long to run, s")->check(CLI::Range(0.01, 3600.0));
   sub->add_option("--stiffness", a->stiffness, "the virtual spring's stiffness, N/mm")->check(CLI::Range(0.0, 10.0));
   sub->add_option("--inject", a->inject, "FAULT@T[:DURATION]: stall, nan, unplug or garbage at T s");
+  sub->add_option("--record", a->record,
+                  "keep the device's input reports in FILE (a vasculab-device-record .vdr, written when the run ends; play "
+                  "it back with --device replay:FILE)");
   sub->add_flag("--json", a->json, "print JSON");
   sub->callback([a] {
     Injection inj;
@@ -112,7 +115,7 @@ void register_probe(CLI::App& haptics) {
       if (inj.at_s >= a->seconds)
         throw InputError("--inject", "at " + std::to_string(inj.at_s) + " s is not within the run of --seconds " + std::to_string(a->seconds));
     }
-    std::unique_ptr<HapticDevice> device = open_device(a->device);
+    std::unique_ptr<HapticDevice> device = open_device(a->device, a->record);
     auto* emulated = dynamic_cast<EmulatorDevice*>(device.get());
     if (injecting && (inj.kind == "unplug" || inj.kind == "garbage") && !emulated)
       throw InputError("--inject", "fault '" + inj.kind + "' acts on a device's transport, which only the emulator lets us " +
@@ -196,6 +199,7 @@ void register_probe(CLI::App& haptics) {
               {"realtime", ls.realtime},
               {"realtime_note", ls.realtime_note},
               {"max_force_N", rs.max_force_N},
+              {"recorded_to", a->record.empty() ? json(nullptr) : json(a->record)},
               {"faults", faults}};
     if (injecting) {
       json f = {{"fault", inj.kind}, {"at_s", inj.at_s}};

@@ -52,8 +52,7 @@ bool ProtocolDevice::poll(int64_t now_us, DeviceReading& out) {
     // host closed stays closed
     if (closed_ || !o_.reconnect || now_us - last_reconnect_us_ < o_.reconnect_us) return false;
     last_reconnect_us_ = now_us;
-    transport_->close();
-    if (transport_->open() != TransportStatus::kOk) return false;
+    if (transport_->reopen() != TransportStatus::kOk) return false;
     size_t n = 0;
     if (transport_->read(buf_, sizeof buf_, n, 0) == TransportStatus::kDisconnected) return false;
     set_state(DeviceState::kConnected);

@@ -96,5 +96,19 @@ TEST(CliHapticsProbe, TheEmulatorUnpluggedOrGarbledReachesZeroForce) {
   EXPECT_LT(j["injected"]["fault_to_zero_force_ms"].get<double>(), 30.0);
 }
 
+TEST(CliHapticsProbe, ARecordedRunReplaysAndRecordingNeedsATransport) {
+  const std::string vdr = ::testing::TempDir() + "/vasculab_probe_run.vdr";
+  auto r = run_vasculab("haptics probe --device emulator --seconds 0.8 --record " + vdr + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = run_vasculab("haptics probe --device replay:" + vdr + " --seconds 0.8 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_GT(j["max_force_N"].get<double>(), 0.1);  // the recorded hand's motion against the spring
+  std::remove(vdr.c_str());
+  r = run_vasculab("haptics probe --device null --seconds 0.5 --record " + vdr);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--record"), std::string::npos) << r.err;
+}
+
 }  // namespace
 }  // namespace vasculab

@@ -201,5 +201,43 @@ TEST(RecordingTransport, SteadyStateRecordAndReplayDoNotAllocate) {
   EXPECT_EQ(replay.position(), 1001u);
 }
 
+// a re-plug re-opens the inner transport only: the record goes on across the gap
+TEST(RecordingTransport, AReopenAfterAnUnplugKeepsTheRecordGoing) {
+  const std::filesystem::path path = std::filesystem::path(::testing::TempDir()) / "vasculab_reopen.vdr";
+  int64_t now_us = 0;
+  const MicrosecondClock clock = [&now_us]() { return now_us; };
+  auto mock = std::make_unique<MockTransport>();
+  MockTransport* m = mock.get();
+  {
+    RecordingTransport rec(std::move(mock), path, clock);
+    ASSERT_EQ(rec.open(), TransportStatus::kOk);
+    uint8_t buf[8];
+    size_t n = 0;
+    const uint8_t a[2] = {1, 2}, b[2] = {3, 4};
+    m->device_push_input(a, 2);
+    ASSERT_EQ(rec.read(buf, sizeof buf, n, 0), TransportStatus::kOk);
+    m->unplug();
+    EXPECT_EQ(rec.read(buf, sizeof buf, n, 0), TransportStatus::kDisconnected);
+    now_us = 500000;
+    m->replug();
+    ASSERT_EQ(rec.reopen(), TransportStatus::kOk);
+    m->device_push_input(b, 2);
+    ASSERT_EQ(rec.read(buf, sizeof buf, n, 0), TransportStatus::kOk);
+    EXPECT_EQ(rec.recorded(), 2u);
+    rec.close();
+  }
+  ReplayTransport replay(path, clock);
+  now_us = 0;
+  ASSERT_EQ(replay.open(), TransportStatus::kOk);
+  uint8_t buf[8];
+  size_t n = 0;
+  ASSERT_EQ(replay.read(buf, sizeof buf, n, 0), TransportStatus::kOk);
+  EXPECT_EQ(buf[0], 1);
+  now_us = 500000;
+  ASSERT_EQ(replay.read(buf, sizeof buf, n, 0), TransportStatus::kOk);
+  EXPECT_EQ(buf[0], 3);
+  std::filesystem::remove(path);
+}
+
 }  // namespace
 }  // namespace vasculab

@@ -46,6 +46,8 @@ class RecordingTransport final : public Transport {
   TransportStatus write(const uint8_t* data, size_t length) override;
   TransportStatus get_feature(uint8_t* buf, size_t capacity, size_t& length) override;
   TransportStatus set_feature(const uint8_t* data, size_t length) override;
+  /// Re-opens the inner transport only: the record goes on (a re-plug is a gap in its times).
+  TransportStatus reopen() override;
   std::string description() const override;
   std::string last_error() const override;
 

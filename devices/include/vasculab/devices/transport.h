@@ -81,6 +81,14 @@ class Transport {
   /// allocate: not for the real-time loop.
   virtual TransportStatus set_feature(const uint8_t* data, size_t length) = 0;
 
+  /// Re-opens the device after it went away (kDisconnected: a re-plug): by default close() then
+  /// open(). Decorators keep their own state (a RecordingTransport keeps its record going). May
+  /// block and allocate: called while the device is gone, not in the steady state.
+  virtual TransportStatus reopen() {
+    close();
+    return open();
+  }
+
   /// A human-readable name for logs ("hidapi 046d:c52b", "mock", "replay run.vdr").
   virtual std::string description() const = 0;
   /// The reason for the last failure (empty when none yet).

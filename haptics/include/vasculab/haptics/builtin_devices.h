@@ -55,26 +55,33 @@ std::unique_ptr<HapticDevice> make_script_device(DeviceScript script, std::strin
 /// The reference device's USB ids (pid.codes' test VID/PID, for development hardware).
 constexpr uint16_t kReferenceVid = 0x1209, kReferencePid = 0x0001;
 
-// the emulator is built before the protocol device and outlives it (the device's close talks to it)
+// the emulator and its mock are built before the protocol device and outlive it (the device's
+// close talks to them)
 struct EmulatorHolder {
-  explicit EmulatorHolder(EmulatorOptions o) : emulator(std::make_unique<DeviceEmulator>(std::move(o))) {}
+  explicit EmulatorHolder(EmulatorOptions o);
   std::unique_ptr<DeviceEmulator> emulator;
+  std::unique_ptr<MockTransport> owned_mock;  // handed to the device (or its recorder)
+  MockTransport* mock = nullptr;
 };
 
-/// `emulator`: a ProtocolDevice over a MockTransport with a DeviceEmulator behind it; mock() and
-/// emulator() let tests and `haptics probe --inject` unplug it or garble its reports.
+/// `emulator`: a ProtocolDevice over a MockTransport with a DeviceEmulator behind it (recorded to
+/// `record_path` when not empty); mock() and emulator() let tests and `haptics probe --inject`
+/// unplug it or garble its reports.
 class EmulatorDevice final : private EmulatorHolder, public ProtocolDevice {
  public:
-  explicit EmulatorDevice(EmulatorOptions options = {});
+  explicit EmulatorDevice(EmulatorOptions options = {}, const std::string& record_path = {});
   ~EmulatorDevice() override { close(); }
-  MockTransport& mock() { return static_cast<MockTransport&>(transport()); }
+  MockTransport& mock() { return *EmulatorHolder::mock; }
   DeviceEmulator& emulator() { return *EmulatorHolder::emulator; }
 };
 
 /// A device by its registry name: "null", "script:FILE", "replay:FILE" (a .vdr record of input
 /// reports, devices/replay_transport.h), "emulator", "hid:VID:PID[:SERIAL]", "usb:VID:PID". InputError("--device", ...) naming the accepted names for anything else (and the
 /// file's errors for a script, the selector's for hid and usb).
-std::unique_ptr<HapticDevice> open_device(const std::string& spec);
+/// With `record_path` not empty, the device's input reports are recorded there (a .vdr file,
+/// written when the device closes): InputError("--record", ...) for devices without a transport
+/// (null, script, replay).
+std::unique_ptr<HapticDevice> open_device(const std::string& spec, const std::string& record_path = {});
 
 /// The devices that can be opened now, for `vasculab devices`.
 struct DeviceListing {

@@ -269,6 +269,14 @@ DeviceCapabilities protocol_capabilities(const std::string& kind, const std::str
   return c;
 }
 
+// `mock`: the emulator with the hand holding the instruments still at their start depths
+EmulatorOptions still_hand() {
+  EmulatorOptions o;
+  o.amplitude_mm = {0.0, 0.0, 0.0};
+  o.roll_amplitude_rad = 0.0;
+  return o;
+}
+
 }  // namespace
 
 EmulatorHolder::EmulatorHolder(EmulatorOptions o)
@@ -285,12 +293,13 @@ EmulatorDevice::EmulatorDevice(EmulatorOptions options, const std::string& recor
                                            EmulatorHolder::emulator->options().max_torque_Nmm)) {}
 
 std::unique_ptr<HapticDevice> open_device(const std::string& spec, const std::string& record_path) {
-  const bool has_transport = spec == "emulator" || spec.rfind("hid:", 0) == 0 || spec.rfind("usb:", 0) == 0;
+  const bool has_transport = spec == "emulator" || spec == "mock" || spec.rfind("hid:", 0) == 0 || spec.rfind("usb:", 0) == 0;
   if (!record_path.empty() && !has_transport)
     throw InputError("--record", "records a device's input reports from its transport, which '" + spec +
-                                     "' does not have; accepted with: emulator, hid:VID:PID[:SERIAL], usb:VID:PID");
+                                     "' does not have; accepted with: mock, emulator, hid:VID:PID[:SERIAL], usb:VID:PID");
   if (spec == "null") return make_null_device();
   if (spec == "emulator") return std::make_unique<EmulatorDevice>(EmulatorOptions{}, record_path);
+  if (spec == "mock") return std::make_unique<EmulatorDevice>(still_hand(), record_path);
   if (spec.rfind("replay:", 0) == 0) {
     const std::string path = spec.substr(7);
     if (path.empty()) throw InputError("--device", "replay: needs a record file (replay:FILE)");
@@ -315,7 +324,7 @@ std::unique_ptr<HapticDevice> open_device(const std::string& spec, const std::st
     if (path.empty()) throw InputError("--device", "script: needs a file (script:FILE)");
     return make_script_device(load_device_script(path), path);
   }
-  throw InputError("--device", "is '" + spec + "'; accepted: null, script:FILE, replay:FILE, emulator, hid:VID:PID[:SERIAL], usb:VID:PID");
+  throw InputError("--device", "is '" + spec + "'; accepted: null, mock, emulator, script:FILE, replay:FILE, hid:VID:PID[:SERIAL], usb:VID:PID");
 }
 
 std::vector<DeviceListing> list_devices() {
@@ -325,6 +334,14 @@ std::vector<DeviceListing> list_devices() {
     l.spec = "null";
     l.description = "no device: no channels, nothing moves, no forces";
     l.capabilities = make_null_device()->capabilities();
+    out.push_back(l);
+  }
+  {
+    DeviceListing l;
+    l.spec = "mock";
+    l.description = "the emulator with the instruments held still: the loop and the transport alone";
+    l.capabilities = EmulatorDevice(still_hand()).capabilities();
+    l.capabilities.kind = "mock";
     out.push_back(l);
   }
   {

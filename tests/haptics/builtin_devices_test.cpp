@@ -114,7 +114,7 @@ TEST(DeviceRegistry, OpensByNameAndRefusesUnknownNames) {
     ADD_FAILURE() << "no InputError";
   } catch (const InputError& e) {
     EXPECT_EQ(e.subject(), "--device");
-    EXPECT_NE(std::string(e.what()).find("accepted: null, script:FILE, replay:FILE, emulator, hid:VID:PID[:SERIAL], usb:VID:PID"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("accepted: null, mock, emulator, script:FILE, replay:FILE, hid:VID:PID[:SERIAL], usb:VID:PID"), std::string::npos)
         << e.what();
   }
   EXPECT_THROW(open_device("script:/nonexistent/x.json"), InputError);
@@ -129,6 +129,11 @@ TEST(DeviceRegistry, TheEmulatorAndTheHardwareSpecs) {
   EXPECT_EQ(e->capabilities().channels, 2);
   ASSERT_TRUE(e->connect());
   EXPECT_EQ(e->state(), DeviceState::kHoming);  // homing is asked for on connect
+  auto m = open_device("mock");
+  ASSERT_TRUE(m->connect());
+  DeviceReading r1, r2;
+  for (int i = 0; i < 300; ++i) m->poll(1000 * i, i < 150 ? r1 : r2);  // held still: the same depth throughout
+  EXPECT_EQ(r1.channel[0].depth_mm, r2.channel[0].depth_mm);
   EXPECT_THROW(open_device("hid:zz"), InputError);
   EXPECT_THROW(open_device("usb:"), InputError);
   // a well-formed selector for a device that is not there: it opens nothing, and says so by failing to connect

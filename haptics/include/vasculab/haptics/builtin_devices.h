@@ -75,8 +75,9 @@ class EmulatorDevice final : private EmulatorHolder, public ProtocolDevice {
   DeviceEmulator& emulator() { return *EmulatorHolder::emulator; }
 };
 
-/// A device by its registry name: "null", "script:FILE", "replay:FILE" (a .vdr record of input
-/// reports, devices/replay_transport.h), "emulator", "hid:VID:PID[:SERIAL]", "usb:VID:PID". InputError("--device", ...) naming the accepted names for anything else (and the
+/// A device by its registry name: "null", "mock" (the emulator holding its instruments still),
+/// "emulator", "script:FILE", "replay:FILE" (a .vdr record of input reports,
+/// devices/replay_transport.h), "hid:VID:PID[:SERIAL]", "usb:VID:PID". InputError("--device", ...) naming the accepted names for anything else (and the
 /// file's errors for a script, the selector's for hid and usb).
 /// With `record_path` not empty, the device's input reports are recorded there (a .vdr file,
 /// written when the device closes): InputError("--record", ...) for devices without a transport

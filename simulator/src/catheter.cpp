@@ -243,7 +243,6 @@ struct StepContext {
   double wall_give_mm = 0.0;
 };
 
-
 double outer_radius(const RodModel& m, double s) { return 0.5 * section_at(m.spec, s).outer_diameter_mm; }
 
 // a contact point: node i (slot 2i) or the midpoint of edge i (slot 2i+1)
@@ -780,7 +779,7 @@ void query_slot(const StepContext& cx, RodState& rs, int sl, const Eigen::Vector
     }
     const bool was_on_wall = slot.wall_triangle >= 0;
     slot.wall_triangle = -1;
-    // on a deformable wall's lumen: the gap and normal of the deformed, time-interpolated wall
+    // on a deformable wall's lumen: the gap to the deformed, time-interpolated wall along the rest normal
     if (cx.wall) {
       const WallCoupling& wc = cx.wall->coupling;
       const WallModel& wm = *cx.wall->wall;

@@ -11,6 +11,7 @@
 #include <string>
 
 #include "vasculab/common/error.h"
+#include "vasculab/common/strings.h"
 #include "vasculab/modeller/bundle.h"
 #include "vasculab/simulator/rod_hessian.h"
 #include "vasculab/simulator/wall_contact.h"
@@ -23,12 +24,6 @@ namespace {
 
 constexpr double kInextensibleEa_N = 1e5;  // effectively inextensible: 1e-5 strain per newton
 constexpr double kGramsToMassUnit = 1e-6;  // g -> N s^2 / mm
-
-std::string num(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%g", v);
-  return b;
-}
 
 Vector3d unit_or_throw(const Vector3d& v, const char* subject, const char* field) {
   const double l = v.norm();
@@ -1331,11 +1326,11 @@ void place_rod_along(const InstrumentModel& model, SimState& state, int r, const
   RodState& rs = state.rods.at(static_cast<size_t>(r));
   if (path_mm.size() < 2) throw InputError("path", std::to_string(path_mm.size()) + " points: accepted at least 2");
   if ((path_mm.front() - m.sheath.point_mm).norm() > 1e-6)
-    throw InputError("path", "starts " + num((path_mm.front() - m.sheath.point_mm).norm()) + " mm from the sheath point: it must start there");
+    throw InputError("path", "starts " + format_number((path_mm.front() - m.sheath.point_mm).norm()) + " mm from the sheath point: it must start there");
   double total = 0.0;
   for (size_t k = 1; k < path_mm.size(); ++k) total += (path_mm[k] - path_mm[k - 1]).norm();
   if (total + 1e-9 < rs.depth_mm)
-    throw InputError("path", "is " + num(total) + " mm long: accepted at least the inserted depth, " + num(rs.depth_mm) + " mm");
+    throw InputError("path", "is " + format_number(total) + " mm long: accepted at least the inserted depth, " + format_number(rs.depth_mm) + " mm");
   const int n = rs.n;
   std::vector<Vector3d> pos(n);
   pos[n - 1] = m.sheath.point_mm - m.ghost_length_mm * insertion_direction(m);
@@ -1360,12 +1355,12 @@ void place_rod_along(const InstrumentModel& model, SimState& state, int r, const
 
 RodModel make_rod_model(const InstrumentSpec& spec, const Sheath& sheath, const RodDiscretisation& disc) {
   if (!(disc.tip_element_mm > 0.0 && disc.tip_element_mm <= 5.0))
-    throw InputError("discretisation", "tip_element_mm: " + num(disc.tip_element_mm) + " is out of range: accepted (0, 5] mm");
+    throw InputError("discretisation", "tip_element_mm: " + format_number(disc.tip_element_mm) + " is out of range: accepted (0, 5] mm");
   if (!(disc.fine_length_mm >= 0.0))
-    throw InputError("discretisation", "fine_length_mm: " + num(disc.fine_length_mm) + " must be >= 0 mm");
+    throw InputError("discretisation", "fine_length_mm: " + format_number(disc.fine_length_mm) + " must be >= 0 mm");
   if (!(disc.proximal_element_mm >= disc.tip_element_mm && disc.proximal_element_mm <= 10.0))
-    throw InputError("discretisation", "proximal_element_mm: " + num(disc.proximal_element_mm) +
-                                           " is out of range: accepted tip_element_mm (" + num(disc.tip_element_mm) + ") to 10 mm");
+    throw InputError("discretisation", "proximal_element_mm: " + format_number(disc.proximal_element_mm) +
+                                           " is out of range: accepted tip_element_mm (" + format_number(disc.tip_element_mm) + ") to 10 mm");
   if (disc.max_nodes != 0 && disc.max_nodes < 4)
     throw InputError("discretisation", "max_nodes: " + std::to_string(disc.max_nodes) + ": accepted 0 (automatic) or >= 4");
   if (spec.sections.empty() || !(spec.total_length_mm > 2.0))
@@ -1424,8 +1419,8 @@ void check_pair(const InstrumentModel& model, int inner, int outer) {
   const double lumen = min_inner_diameter(out.spec), od = max_outer_diameter(in.spec);
   if (!(lumen > 0.0)) throw InputError("coaxial", out.spec.id + " has no lumen (inner diameter 0): nothing can run inside it");
   if (!(od < lumen))
-    throw InputError("coaxial", in.spec.id + " (outer diameter up to " + num(od) + " mm) does not fit inside " + out.spec.id +
-                                    " (lumen down to " + num(lumen) + " mm)");
+    throw InputError("coaxial", in.spec.id + " (outer diameter up to " + format_number(od) + " mm) does not fit inside " + out.spec.id +
+                                    " (lumen down to " + format_number(lumen) + " mm)");
 }
 
 void check_coaxial(const InstrumentModel& model, int inner, int outer) {
@@ -1448,21 +1443,21 @@ void run_inside(InstrumentModel& model, int inner, int outer) {
 
 void validate_options(const ContactOptions& c, const SolverOptions& s) {
   auto positive = [](double v, const char* subject, const char* field) {
-    if (!(v > 0.0) || !std::isfinite(v)) throw InputError(subject, std::string(field) + ": " + num(v) + " must be > 0");
+    if (!(v > 0.0) || !std::isfinite(v)) throw InputError(subject, std::string(field) + ": " + format_number(v) + " must be > 0");
   };
   positive(c.wall_stiffness_N_per_mm, "contact", "wall_stiffness_N_per_mm");
   positive(c.friction_stiffness_N_per_mm, "contact", "friction_stiffness_N_per_mm");
   positive(c.event_force_N, "contact", "event_force_N");
   positive(c.coaxial_stiffness_N_per_mm, "contact", "coaxial_stiffness_N_per_mm");
   if (!(c.coaxial_mu_kinetic >= 0.0 && c.coaxial_mu_static >= c.coaxial_mu_kinetic))
-    throw InputError("contact", "coaxial_mu_static/coaxial_mu_kinetic: " + num(c.coaxial_mu_static) + "/" + num(c.coaxial_mu_kinetic) +
+    throw InputError("contact", "coaxial_mu_static/coaxial_mu_kinetic: " + format_number(c.coaxial_mu_static) + "/" + format_number(c.coaxial_mu_kinetic) +
                                     ": accepted static >= kinetic >= 0");
-  if (!(c.margin_mm >= 0.0)) throw InputError("contact", "margin_mm: " + num(c.margin_mm) + " must be >= 0");
+  if (!(c.margin_mm >= 0.0)) throw InputError("contact", "margin_mm: " + format_number(c.margin_mm) + " must be >= 0");
   for (int k = 0; k < 4; ++k)
     if (!(c.mu_kinetic[k] >= 0.0 && c.mu_static[k] >= c.mu_kinetic[k]))
-      throw InputError("contact", "mu_static/mu_kinetic[" + std::to_string(k) + "]: " + num(c.mu_static[k]) + "/" +
-                                      num(c.mu_kinetic[k]) + ": accepted static >= kinetic >= 0");
-  if (!(s.dt_s > 0.0 && s.dt_s <= 0.05)) throw InputError("solver", "dt_s: " + num(s.dt_s) + " is out of range: accepted (0, 0.05] s");
+      throw InputError("contact", "mu_static/mu_kinetic[" + std::to_string(k) + "]: " + format_number(c.mu_static[k]) + "/" +
+                                      format_number(c.mu_kinetic[k]) + ": accepted static >= kinetic >= 0");
+  if (!(s.dt_s > 0.0 && s.dt_s <= 0.05)) throw InputError("solver", "dt_s: " + format_number(s.dt_s) + " is out of range: accepted (0, 0.05] s");
   if (s.max_newton_iterations < 1)
     throw InputError("solver", "max_newton_iterations: " + std::to_string(s.max_newton_iterations) + " must be >= 1");
   positive(s.force_tolerance_N, "solver", "force_tolerance_N");
@@ -1492,8 +1487,8 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
     const double depth = depth_mm[r];
     const double min_depth = 0.5 * grid_step(m, 1), max_depth = m.spec.total_length_mm - m.ghost_length_mm;
     if (!(depth >= min_depth && depth <= max_depth))
-      throw InputError("initial depth", m.spec.id + ": " + num(depth) + " mm is out of range: accepted " + num(min_depth) + " to " +
-                                            num(max_depth) + " mm");
+      throw InputError("initial depth", m.spec.id + ": " + format_number(depth) + " mm is out of range: accepted " + format_number(min_depth) + " to " +
+                                            format_number(max_depth) + " mm");
     RodState rs;
     const int cap = m.capacity_nodes;
     rs.depth_mm = depth;
@@ -1502,7 +1497,7 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
     int count = 1;
     while (count < static_cast<int>(m.grid_s_mm.size()) && m.grid_s_mm[count] + 0.25 * grid_step(m, count) <= depth) ++count;
     if (count + 2 > cap)
-      throw InputError("initial depth", m.spec.id + ": " + num(depth) + " mm needs " + std::to_string(count + 2) +
+      throw InputError("initial depth", m.spec.id + ": " + format_number(depth) + " mm needs " + std::to_string(count + 2) +
                                             " nodes; the pool holds " + std::to_string(cap));
     rs.n = count + 2;
     const size_t qcap = static_cast<size_t>(4 * cap - 1);
@@ -1820,8 +1815,8 @@ void check_wall_contact(const InstrumentModel& model, const WallContactModel& wa
   const double K = wall.coupling.instrument_steps_per_wall_step();
   const double want = K * model.solver.dt_s, have = wall.wall->dt_s;
   if (!(std::abs(have - want) <= 1e-9 * want))
-    throw InputError("wall.dt_s", "is " + num(have) + " s; accepted: " + num(want) + " s (instrument_steps_per_wall_step " +
-                                      num(K) + " x solver.dt_s " + num(model.solver.dt_s) + " s)");
+    throw InputError("wall.dt_s", "is " + format_number(have) + " s; accepted: " + format_number(want) + " s (instrument_steps_per_wall_step " +
+                                      format_number(K) + " x solver.dt_s " + format_number(model.solver.dt_s) + " s)");
 }
 
 std::vector<Vector3d> rod_positions(const SimState& state, int r) {

@@ -22,11 +22,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-std::string num(double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.10g", v);
-  return buf;
-}
+std::string num(double v) { return format_number(v, 10); }
 
 std::string type_of(const Json& v) {
   switch (v.type()) {

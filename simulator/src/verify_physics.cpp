@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include "vasculab/common/error.h"
+#include "vasculab/common/strings.h"
 #include "vasculab/modeller/bundle.h"
 #include "vasculab/simulator/catheter.h"
 
@@ -17,11 +18,7 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-std::string num(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.17g", v);
-  return b;
-}
+std::string num(double v) { return format_number(v, 17); }
 
 void require(bool ok, const char* option, const std::string& detail) {
   if (!ok) throw InputError(option, detail);

@@ -9,6 +9,7 @@
 #include <string>
 
 #include "vasculab/common/error.h"
+#include "vasculab/common/strings.h"
 #include "vasculab/simulator/wall.h"
 
 namespace vasculab {
@@ -17,16 +18,9 @@ namespace {
 
 using Eigen::Vector3d;
 
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
-
 void require_range(const char* option, double v, double lo, double hi, const std::string& what) {
   if (!(std::isfinite(v) && v >= lo && v <= hi))
-    throw InputError(option, "is " + num(v) + "; accepted: " + what + " in [" + num(lo) + ", " + num(hi) + "]");
+    throw InputError(option, "is " + format_number(v) + "; accepted: " + what + " in [" + format_number(lo) + ", " + format_number(hi) + "]");
 }
 
 // the 6 tetrahedra of the Kuhn split of a cell whose 8 corners are given as vertex indices,
@@ -72,7 +66,7 @@ WallMaterial material_kPa(double youngs_kPa, double poisson) {
 TetMesh make_box_tet_mesh(const Vec3& size_mm, const std::array<int, 3>& cells, const Vec3& origin_mm) {
   for (int a = 0; a < 3; ++a) {
     if (!(std::isfinite(size_mm[a]) && size_mm[a] > 0.0))
-      throw InputError("size_mm", "is " + num(size_mm[a]) + " along axis " + std::to_string(a) + "; accepted: > 0 mm");
+      throw InputError("size_mm", "is " + format_number(size_mm[a]) + " along axis " + std::to_string(a) + "; accepted: > 0 mm");
     if (cells[a] < 1 || cells[a] > 4096)
       throw InputError("cells", "is " + std::to_string(cells[a]) + " along axis " + std::to_string(a) + "; accepted: 1..4096");
   }
@@ -97,10 +91,10 @@ TetMesh make_box_tet_mesh(const Vec3& size_mm, const std::array<int, 3>& cells, 
 
 TetMesh make_tube_tet_mesh(const TubeMeshSpec& s) {
   if (!(s.inner_radius_mm > 0.0 && s.outer_radius_mm > s.inner_radius_mm && std::isfinite(s.outer_radius_mm)))
-    throw InputError("outer_radius_mm", "is " + num(s.outer_radius_mm) + " with inner_radius_mm " + num(s.inner_radius_mm) +
+    throw InputError("outer_radius_mm", "is " + format_number(s.outer_radius_mm) + " with inner_radius_mm " + format_number(s.inner_radius_mm) +
                                             "; accepted: 0 < inner < outer (mm)");
-  if (!(std::isfinite(s.length_mm) && s.length_mm > 0.0)) throw InputError("length_mm", "is " + num(s.length_mm) + "; accepted: > 0 mm");
-  if (!(s.angle_deg > 0.0 && s.angle_deg <= 360.0)) throw InputError("angle_deg", "is " + num(s.angle_deg) + "; accepted: (0, 360]");
+  if (!(std::isfinite(s.length_mm) && s.length_mm > 0.0)) throw InputError("length_mm", "is " + format_number(s.length_mm) + "; accepted: > 0 mm");
+  if (!(s.angle_deg > 0.0 && s.angle_deg <= 360.0)) throw InputError("angle_deg", "is " + format_number(s.angle_deg) + "; accepted: (0, 360]");
   if (s.radial < 1 || s.axial < 1 || s.angular < (s.angle_deg == 360.0 ? 3 : 1))
     throw InputError("cells", "radial " + std::to_string(s.radial) + ", angular " + std::to_string(s.angular) + ", axial " +
                                   std::to_string(s.axial) + "; accepted: >= 1 each (>= 3 angular for a closed ring)");
@@ -200,7 +194,7 @@ VerifyResult verify_fem_cantilever(const FemCantileverCase& c) {
   const int N = c.resolution;
   const int nx = std::max(1, static_cast<int>(std::lround(N * c.length_mm / c.width_mm)));
   if (6.0 * nx * N * N > 2e6)
-    throw InputError("--resolution", "is " + std::to_string(N) + ", which makes " + num(6.0 * nx * N * N) +
+    throw InputError("--resolution", "is " + std::to_string(N) + ", which makes " + format_number(6.0 * nx * N * N) +
                                          " tetrahedra for this length / width; accepted: up to 2e6");
   const TetMesh mesh = make_box_tet_mesh(Vec3(c.length_mm, c.width_mm, c.width_mm), {nx, N, N}, Vec3(0.0, -0.5 * c.width_mm, -0.5 * c.width_mm));
   WallModelOptions o;

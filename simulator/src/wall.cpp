@@ -16,6 +16,7 @@
 #include <unordered_map>
 
 #include "vasculab/common/error.h"
+#include "vasculab/common/strings.h"
 
 namespace vasculab {
 
@@ -25,53 +26,46 @@ using Eigen::Matrix3d;
 using Eigen::Quaterniond;
 using Eigen::Vector3d;
 
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(6);
-  s << v;
-  return s.str();
-}
-
 std::string idx(const std::string& field, size_t i) { return field + "[" + std::to_string(i) + "]"; }
 
 void check_material(const WallMaterial& m, const std::string& where) {
   if (!(std::isfinite(m.youngs_N_per_mm2) && m.youngs_N_per_mm2 > 0.0))
-    throw InputError(where + ".youngs_N_per_mm2", "is " + num(m.youngs_N_per_mm2) +
+    throw InputError(where + ".youngs_N_per_mm2", "is " + format_number(m.youngs_N_per_mm2) +
                                                       "; accepted: a finite Young's modulus > 0 N/mm^2 (MPa; 1 kPa = 1e-3 N/mm^2)");
   if (!(m.poisson > -1.0 && m.poisson < 0.5))
-    throw InputError(where + ".poisson", "is " + num(m.poisson) + "; accepted: -1 < Poisson's ratio < 0.5");
+    throw InputError(where + ".poisson", "is " + format_number(m.poisson) + "; accepted: -1 < Poisson's ratio < 0.5");
   if (!(std::isfinite(m.density_t_per_mm3) && m.density_t_per_mm3 > 0.0))
     throw InputError(where + ".density_t_per_mm3",
-                     "is " + num(m.density_t_per_mm3) + "; accepted: a finite density > 0 t/mm^3 (1060 kg/m^3 = 1.06e-9)");
+                     "is " + format_number(m.density_t_per_mm3) + "; accepted: a finite density > 0 t/mm^3 (1060 kg/m^3 = 1.06e-9)");
   if (!(std::isfinite(m.rayleigh_alpha_per_s) && m.rayleigh_alpha_per_s >= 0.0))
-    throw InputError(where + ".rayleigh_alpha_per_s", "is " + num(m.rayleigh_alpha_per_s) + "; accepted: a finite value >= 0 1/s");
+    throw InputError(where + ".rayleigh_alpha_per_s", "is " + format_number(m.rayleigh_alpha_per_s) + "; accepted: a finite value >= 0 1/s");
   if (!(std::isfinite(m.rayleigh_beta_s) && m.rayleigh_beta_s >= 0.0))
-    throw InputError(where + ".rayleigh_beta_s", "is " + num(m.rayleigh_beta_s) + "; accepted: a finite value >= 0 s");
+    throw InputError(where + ".rayleigh_beta_s", "is " + format_number(m.rayleigh_beta_s) + "; accepted: a finite value >= 0 s");
 }
 
 void check_options(const WallModelOptions& o) {
   check_material(o.material, "material");
   for (const auto& [region, mat] : o.region_materials) check_material(mat, idx("region_materials", static_cast<size_t>(region)));
   if (!(std::isfinite(o.dt_s) && o.dt_s > 0.0 && o.dt_s <= 1.0))
-    throw InputError("dt_s", "is " + num(o.dt_s) + "; accepted: 0 < dt <= 1 s");
+    throw InputError("dt_s", "is " + format_number(o.dt_s) + "; accepted: 0 < dt <= 1 s");
   if (!(o.cg_tolerance > 0.0 && o.cg_tolerance < 1.0))
-    throw InputError("cg_tolerance", "is " + num(o.cg_tolerance) + "; accepted: 0 < tolerance < 1 (relative residual)");
+    throw InputError("cg_tolerance", "is " + format_number(o.cg_tolerance) + "; accepted: 0 < tolerance < 1 (relative residual)");
   if (o.cg_max_iterations < 1) throw InputError("cg_max_iterations", "is " + std::to_string(o.cg_max_iterations) + "; accepted: >= 1");
   if (o.polar_iterations < 1) throw InputError("polar_iterations", "is " + std::to_string(o.polar_iterations) + "; accepted: >= 1");
   if (!(std::isfinite(o.tissue_support_N_per_mm3) && o.tissue_support_N_per_mm3 >= 0.0))
-    throw InputError("tissue_support_N_per_mm3", "is " + num(o.tissue_support_N_per_mm3) + "; accepted: a finite stiffness >= 0 N/mm^3");
+    throw InputError("tissue_support_N_per_mm3", "is " + format_number(o.tissue_support_N_per_mm3) + "; accepted: a finite stiffness >= 0 N/mm^3");
   if (!(std::isfinite(o.opening_anchor_N_per_mm3) && o.opening_anchor_N_per_mm3 >= 0.0))
-    throw InputError("opening_anchor_N_per_mm3", "is " + num(o.opening_anchor_N_per_mm3) + "; accepted: a finite stiffness >= 0 N/mm^3");
+    throw InputError("opening_anchor_N_per_mm3", "is " + format_number(o.opening_anchor_N_per_mm3) + "; accepted: a finite stiffness >= 0 N/mm^3");
   if (!(std::isfinite(o.active_window_radius_mm) && o.active_window_radius_mm >= 0.0))
-    throw InputError("active_window_radius_mm", "is " + num(o.active_window_radius_mm) + "; accepted: 0 (no active set) or a radius > 0 mm");
+    throw InputError("active_window_radius_mm", "is " + format_number(o.active_window_radius_mm) + "; accepted: 0 (no active set) or a radius > 0 mm");
   if (o.active_window_radius_mm > 0.0 && o.kind != WallModelKind::kFem)
-    throw InputError("active_window_radius_mm", "is " + num(o.active_window_radius_mm) + " with the mass-spring model; accepted: 0 (the active set needs FEM)");
+    throw InputError("active_window_radius_mm", "is " + format_number(o.active_window_radius_mm) + " with the mass-spring model; accepted: 0 (the active set needs FEM)");
   if (o.active_window_radius_mm > 0.0 && o.preconditioner != WallPreconditioner::kRestCholesky)
-    throw InputError("active_window_radius_mm", "is " + num(o.active_window_radius_mm) + " with block-Jacobi; accepted: 0 (the active set needs kRestCholesky)");
+    throw InputError("active_window_radius_mm", "is " + format_number(o.active_window_radius_mm) + " with block-Jacobi; accepted: 0 (the active set needs kRestCholesky)");
   if (!(std::isfinite(o.active_hold_s) && o.active_hold_s >= 0.0))
-    throw InputError("active_hold_s", "is " + num(o.active_hold_s) + "; accepted: a time >= 0 s");
+    throw InputError("active_hold_s", "is " + format_number(o.active_hold_s) + "; accepted: a time >= 0 s");
   if (!(std::isfinite(o.active_release_mm) && o.active_release_mm > 0.0))
-    throw InputError("active_release_mm", "is " + num(o.active_release_mm) + "; accepted: a distance > 0 mm");
+    throw InputError("active_release_mm", "is " + format_number(o.active_release_mm) + "; accepted: a distance > 0 mm");
 }
 
 double triangle_area(const Vector3d& a, const Vector3d& b, const Vector3d& c) { return 0.5 * (b - a).cross(c - a).norm(); }
@@ -114,7 +108,7 @@ void apply_vertex_conditions(WallModel& m, const WallModelOptions& o) {
     const int32_t n = node_of(m, o.anchors[i].vertex, idx("anchors", i));
     const double k = o.anchors[i].stiffness_N_per_mm;
     if (!(std::isfinite(k) && k >= 0.0))
-      throw InputError(idx("anchors", i) + ".stiffness_N_per_mm", "is " + num(k) + "; accepted: a finite stiffness >= 0 N/mm");
+      throw InputError(idx("anchors", i) + ".stiffness_N_per_mm", "is " + format_number(k) + "; accepted: a finite stiffness >= 0 N/mm");
     m.anchor_N_per_mm[n] += k;
   }
 }
@@ -761,7 +755,7 @@ void build_windows(WallModel& m, double radius_mm, const std::vector<double>& lh
       if (d <= radius_mm) nodes.push_back(i);
     }
     if (!factor_nodes(m, lhs, nodes, local, m.windows[w]))
-      throw InputError("active_window_radius_mm", "window " + std::to_string(w) + " of radius " + num(radius_mm) +
+      throw InputError("active_window_radius_mm", "window " + std::to_string(w) + " of radius " + format_number(radius_mm) +
                                                       " mm could not be factorised; accepted: a wall with positive masses");
   }
   // each node's window: the one with the nearest centre (within 0.7 of a radius, so the node lies
@@ -877,7 +871,7 @@ WallModel make_wall_model(const TetMesh& mesh, const WallModelOptions& o) {
     for (int a = 0; a < 4; ++a)
       for (int b = a + 1; b < 4; ++b) longest = std::max(longest, (m.rest_mm[nd[a]] - m.rest_mm[nd[b]]).norm());
     if (!(det > 1e-9 * longest * longest * longest))
-      throw InputError(idx("mesh.tetrahedra", t), "has volume " + num(det / 6.0) +
+      throw InputError(idx("mesh.tetrahedra", t), "has volume " + format_number(det / 6.0) +
                                                       " mm^3 at rest (inverted or flat); accepted: positive orientation, det[p1-p0, p2-p0, p3-p0] > 0");
     const Matrix3d inv = Dm.inverse();
     std::array<Vector3d, 4> g;
@@ -985,7 +979,7 @@ WallModel make_wall_model(const SurfaceMesh& surface, double thickness_mm, const
     throw InputError("kind", "a surface-only wall is a mass-spring network; accepted: WallModelKind::kMassSpring");
   if (o.mass != WallMassKind::kLumped) throw InputError("mass", "a surface-only wall has lumped mass; accepted: WallMassKind::kLumped");
   if (!(std::isfinite(thickness_mm) && thickness_mm > 0.0))
-    throw InputError("thickness_mm", "is " + num(thickness_mm) + "; accepted: a finite wall thickness > 0 mm");
+    throw InputError("thickness_mm", "is " + format_number(thickness_mm) + "; accepted: a finite wall thickness > 0 mm");
   if (surface.vertices_mm.empty() || surface.triangles.empty())
     throw InputError("surface", "has " + std::to_string(surface.vertices_mm.size()) + " vertices and " +
                                     std::to_string(surface.triangles.size()) + " triangles; accepted: a non-empty triangle surface");
@@ -1009,7 +1003,7 @@ WallModel make_wall_model(const SurfaceMesh& surface, double thickness_mm, const
     double longest = 0.0;
     for (int k = 0; k < 3; ++k) longest = std::max(longest, (m.rest_mm[tri[k]] - m.rest_mm[tri[(k + 1) % 3]]).norm());
     if (!(A > 1e-9 * longest * longest))
-      throw InputError(idx("surface.triangles", t), "has area " + num(A) + " mm^2 (degenerate); accepted: triangles of positive area");
+      throw InputError(idx("surface.triangles", t), "has area " + format_number(A) + " mm^2 (degenerate); accepted: triangles of positive area");
     m.boundary_triangles.push_back(tri);
     m.lumen_triangles.push_back(tri);
     for (int k = 0; k < 3; ++k) {

@@ -7,26 +7,21 @@
 #include <string>
 
 #include "vasculab/common/error.h"
+#include "vasculab/common/strings.h"
 
 namespace vasculab {
 namespace {
 
 using Eigen::Vector3d;
 
-std::string num(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%g", v);
-  return buf;
-}
-
 void check_options(const WallContactOptions& o) {
   if (o.instrument_steps_per_wall_step < 1)
     throw InputError("instrument_steps_per_wall_step",
                      "is " + std::to_string(o.instrument_steps_per_wall_step) + "; accepted: >= 1");
   if (!(o.patch_radius_mm > 0.0) || !std::isfinite(o.patch_radius_mm))
-    throw InputError("patch_radius_mm", "is " + num(o.patch_radius_mm) + "; accepted: > 0 mm");
+    throw InputError("patch_radius_mm", "is " + format_number(o.patch_radius_mm) + "; accepted: > 0 mm");
   if (!(o.point_spacing_mm > 0.0) || !std::isfinite(o.point_spacing_mm))
-    throw InputError("point_spacing_mm", "is " + num(o.point_spacing_mm) + "; accepted: > 0 mm");
+    throw InputError("point_spacing_mm", "is " + format_number(o.point_spacing_mm) + "; accepted: > 0 mm");
   if (o.probes < 1) throw InputError("probes", "is " + std::to_string(o.probes) + "; accepted: >= 1");
 }
 

@@ -1,10 +1,19 @@
 #pragma once
 #include <algorithm>
 #include <cstddef>
+#include <cstdio>
 #include <string>
 #include <vector>
 
 namespace vasculab {
+
+/// `v` with `digits` significant digits, as printf's %g writes it ("0.004", "1e-09"): the number
+/// format of error messages.
+inline std::string format_number(double v, int digits = 6) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*g", digits, v);
+  return b;
+}
 
 /// Joins `parts` with `sep` between them: {"a","b"} gives "a, b" by default.
 inline std::string join(const std::vector<std::string>& parts, const std::string& sep = ", ") {

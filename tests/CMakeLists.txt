@@ -47,7 +47,7 @@ endif()
 file(GLOB VASCULAB_HAPTICS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/haptics/*_test.cpp)
 if(VASCULAB_HAPTICS_TESTS)
   vasculab_test_suite(haptics_tests SOURCES ${VASCULAB_HAPTICS_TESTS} support/malloc_count.cpp
-    LIBS vasculab::haptics nlohmann_json::nlohmann_json)
+    LIBS vasculab::haptics nlohmann_json::nlohmann_json X11::X11 ${CMAKE_DL_LIBS})
 endif()
 
 # the program as a user runs it: app/cli_test.cpp plus one app/cli_<group>_test.cpp per command group

@@ -11,6 +11,8 @@
 #include "vasculab/devices/hidapi_transport.h"
 #include "vasculab/devices/libusb_transport.h"
 #include "vasculab/devices/replay_transport.h"
+#include "soft_device.h"
+#include "vasculab/haptics/glfw_devices.h"
 
 namespace vasculab {
 
@@ -30,56 +32,6 @@ double number(const json& j, const char* key, const std::string& where, const st
     throw InputError(source, where + "." + key + ": is " + v.dump() + "; accepted: a finite number");
   return v.get<double>();
 }
-
-// common lifecycle of the devices without hardware: connect, home at once, enable when ready
-class SoftDevice : public HapticDevice {
- public:
-  bool connect() override {
-    if (state() == DeviceState::kDisconnected || state() == DeviceState::kFaulted) {
-      clear_fault();
-      set_state(DeviceState::kConnected);
-      reset_edges();
-      t0_us_ = -1;
-    }
-    return true;
-  }
-  bool home() override {
-    if (state() != DeviceState::kConnected && state() != DeviceState::kReady) return false;
-    set_state(DeviceState::kHoming);  // done at the next poll
-    return true;
-  }
-  bool enable_forces(bool on) override {
-    if (on && state() == DeviceState::kReady) set_state(DeviceState::kEnabled);
-    else if (!on && state() == DeviceState::kEnabled) set_state(DeviceState::kReady);
-    else return false;
-    return true;
-  }
-  bool submit(const DeviceCommand& c) override {
-    if (state() == DeviceState::kDisconnected) return false;
-    last_command = c;
-    if (state() != DeviceState::kEnabled) {
-      last_command.enable = false;
-      last_command.force_N.fill(0.0);
-      last_command.torque_Nmm.fill(0.0);
-    }
-    return true;
-  }
-  void close() override {
-    if (state() == DeviceState::kDisconnected) return;
-    last_command = DeviceCommand{};  // zero force
-    set_state(DeviceState::kDisconnected);
-  }
-  DeviceCommand last_command;
-
- protected:
-  // the time since the first poll after connect, s; moves Homing to Ready
-  double elapsed_s(int64_t now_us) {
-    if (t0_us_ < 0) t0_us_ = now_us;
-    if (state() == DeviceState::kHoming) set_state(DeviceState::kReady);
-    return 1e-6 * static_cast<double>(now_us - t0_us_);
-  }
-  int64_t t0_us_ = -1;
-};
 
 class NullDevice final : public SoftDevice {
  public:
@@ -319,12 +271,24 @@ std::unique_ptr<HapticDevice> open_device(const std::string& spec, const std::st
     return std::make_unique<ProtocolDevice>(maybe_recorded(std::make_unique<LibusbTransport>(sel), record_path),
                                             protocol_capabilities("usb", "USB device " + format_device_selector(sel), 3, 30.0, 1000.0));
   }
+  if (spec == "keyboard") return make_keyboard_device();
+  if (spec == "gamepad" || spec.rfind("gamepad:", 0) == 0) {
+    int index = 0;
+    if (spec != "gamepad") {
+      const std::string n = spec.substr(8);
+      if (n.empty() || n.size() > 2 || n.find_first_not_of("0123456789") != std::string::npos)
+        throw InputError("--device", "is '" + spec + "'; accepted: gamepad or gamepad:N with N a gamepad's number (0 for the first)");
+      index = std::stoi(n);
+    }
+    return make_gamepad_device(index);
+  }
   if (spec.rfind("script:", 0) == 0) {
     const std::string path = spec.substr(7);
     if (path.empty()) throw InputError("--device", "script: needs a file (script:FILE)");
     return make_script_device(load_device_script(path), path);
   }
-  throw InputError("--device", "is '" + spec + "'; accepted: null, mock, emulator, script:FILE, replay:FILE, hid:VID:PID[:SERIAL], usb:VID:PID");
+  throw InputError("--device", "is '" + spec +
+                                   "'; accepted: null, mock, emulator, script:FILE, replay:FILE, keyboard, gamepad[:N], hid:VID:PID[:SERIAL], usb:VID:PID");
 }
 
 std::vector<DeviceListing> list_devices() {
@@ -351,7 +315,29 @@ std::vector<DeviceListing> list_devices() {
     l.capabilities = EmulatorDevice().capabilities();
     out.push_back(l);
   }
-  // hardware speaking the reference protocol, as connected now
+  {
+    DeviceListing l;
+    l.spec = "keyboard";
+    l.description = "the keyboard, through a small window of its own that needs the focus (an X display): arrows push/pull and roll, "
+                    "1-3 pick the instrument; input only, no forces";
+    l.capabilities.kind = "keyboard";
+    l.capabilities.name = "keyboard";
+    l.capabilities.channels = ManualMapping{}.channels;
+    l.capabilities.buttons = 2;
+    out.push_back(l);
+  }
+  // gamepads and hardware speaking the reference protocol, as connected now
+  for (const GamepadInfo& g : list_gamepads()) {
+    DeviceListing l;
+    l.spec = "gamepad:" + std::to_string(g.index);
+    l.description = "gamepad " + g.name + " (GLFW joystick " + std::to_string(g.joystick) + "): sticks push/pull and roll; input only";
+    l.builtin = false;
+    l.capabilities.kind = "gamepad";
+    l.capabilities.name = "gamepad " + g.name;
+    l.capabilities.channels = ManualMapping{}.channels;
+    l.capabilities.buttons = 2;
+    out.push_back(l);
+  }
   for (const DeviceInfo& d : enumerate_hid(kReferenceVid, kReferencePid)) {
     DeviceListing l;
     l.spec = "hid:" + format_device_selector(DeviceSelector{d.vendor_id, d.product_id, d.serial});

@@ -138,6 +138,7 @@ void register_probe(CLI::App& haptics) {
     bool marked = false, ended = false;
     int64_t injected_us = 0;  // when the fault actually began (the first pass at or after its time)
     for (int64_t t = clock.now_us(); t < end; t = clock.now_us()) {
+      device->pump(t);  // keyboard and gamepad sample their keys here, on the main thread
       const bool in_fault = injecting && t >= inj_at && t < inj_end;
       if (in_fault && !marked) {
         // the transport's faults first, then the mark (the runner measures from the mark)
@@ -199,6 +200,12 @@ void register_probe(CLI::App& haptics) {
               {"realtime", ls.realtime},
               {"realtime_note", ls.realtime_note},
               {"max_force_N", rs.max_force_N},
+              {"device_timing", {{"readings", device->timing().readings},
+                                 {"rate_hz", device->timing().rate_hz},
+                                 {"period_us_mean", device->timing().period_us_mean},
+                                 {"jitter_us_rms", device->timing().jitter_us_rms},
+                                 {"period_us_max", device->timing().period_us_max},
+                                 {"overruns", device->timing().overruns}}},
               {"recorded_to", a->record.empty() ? json(nullptr) : json(a->record)},
               {"faults", faults}};
     if (injecting) {

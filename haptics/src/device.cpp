@@ -1,6 +1,9 @@
 // The device base (device.h): lifecycle names, the event queue and the edge events.
 #include "vasculab/haptics/device.h"
 
+#include <algorithm>
+#include <cmath>
+
 namespace vasculab {
 
 const char* to_string(DeviceState s) {
@@ -67,6 +70,22 @@ void HapticDevice::set_fault(DeviceFault cause, int64_t now_us) {
 }
 
 void HapticDevice::note_reading(const DeviceReading& now) {
+  // timing: Welford's running mean and variance of the periods
+  DeviceTiming& t = timing_;
+  if (t.readings == 0) first_us_ = now.time_us;
+  if (t.readings > 0) {
+    const int64_t period = now.time_us - last_.time_us;
+    const int64_t n = t.readings;  // periods after this one
+    if (n > 1 && static_cast<double>(period) > 1.5 * t.period_us_mean) ++t.overruns;
+    const double delta = static_cast<double>(period) - t.period_us_mean;
+    t.period_us_mean += delta / static_cast<double>(n);
+    period_m2_ += delta * (static_cast<double>(period) - t.period_us_mean);
+    t.jitter_us_rms = n > 1 ? std::sqrt(period_m2_ / static_cast<double>(n)) : 0.0;
+    t.period_us_max = std::max(t.period_us_max, period);
+    const int64_t span = now.time_us - first_us_;
+    t.rate_hz = span > 0 ? 1e6 * static_cast<double>(n) / static_cast<double>(span) : 0.0;
+  }
+  ++t.readings;
   if (have_last_) {
     // one event per edge, in bit order (pedals raise none: read their mask)
     const uint32_t changed = now.buttons ^ last_.buttons;

@@ -7,7 +7,11 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include <optional>
+
 #include "test_support.h"
+#include "vasculab/common/error.h"
+#include "vasculab/common/private_display.h"
 
 namespace vasculab {
 namespace {
@@ -35,11 +39,42 @@ TEST(CliDevices, ListsTheBuiltInDevices) {
       EXPECT_TRUE(d["capabilities"]["force_feedback"].get<bool>());
     }
   EXPECT_TRUE(emulator);
+  bool keyboard = false;
+  for (const auto& d : j["devices"]) keyboard = keyboard || d["spec"] == "keyboard";
+  EXPECT_TRUE(keyboard);
   r = run_vasculab("devices");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find("null"), std::string::npos) << r.out;
 }
 
+
+// the keyboard is input only: the probe runs its loop, the keys sampled on the main thread, and
+// renders nothing. Without a display it fails (exit 1) saying why.
+TEST(CliHapticsProbe, TheKeyboardRunsWithADisplayAndSaysWhyNotWithout) {
+  const char* had = std::getenv("DISPLAY");
+  const std::string saved = had ? had : "";
+  unsetenv("DISPLAY");
+  auto r = run_vasculab("haptics probe --device keyboard --seconds 0.2 --json");
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_NE(r.err.find("need an X display"), std::string::npos) << r.err;
+  {
+    std::optional<PrivateDisplay> x;
+    try {
+      x.emplace("probe test");
+    } catch (const RuntimeError& e) {
+      if (had) setenv("DISPLAY", saved.c_str(), 1);
+      GTEST_SKIP() << e.what();
+    }
+    r = run_vasculab("haptics probe --device keyboard --seconds 0.3 --json");
+  }
+  if (had) setenv("DISPLAY", saved.c_str(), 1);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["capabilities"]["kind"], "keyboard");
+  EXPECT_FALSE(j["capabilities"]["force_feedback"].get<bool>());
+  EXPECT_GT(j["rate_hz"].get<double>(), 900.0);
+  EXPECT_EQ(j["max_force_N"].get<double>(), 0.0);  // nothing pressed: the spring stays relaxed
+}
 
 std::string push_script() {
   const std::string path = ::testing::TempDir() + "/vasculab_probe_push.json";

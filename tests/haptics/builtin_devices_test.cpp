@@ -114,7 +114,7 @@ TEST(DeviceRegistry, OpensByNameAndRefusesUnknownNames) {
     ADD_FAILURE() << "no InputError";
   } catch (const InputError& e) {
     EXPECT_EQ(e.subject(), "--device");
-    EXPECT_NE(std::string(e.what()).find("accepted: null, mock, emulator, script:FILE, replay:FILE, hid:VID:PID[:SERIAL], usb:VID:PID"), std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("accepted: null, mock, emulator, script:FILE, replay:FILE, keyboard, gamepad[:N], hid:VID:PID[:SERIAL], usb:VID:PID"), std::string::npos)
         << e.what();
   }
   EXPECT_THROW(open_device("script:/nonexistent/x.json"), InputError);

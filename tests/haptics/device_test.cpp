@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <string>
 
 namespace vasculab {
@@ -70,6 +71,32 @@ TEST(HapticDevice, NamesForTheLogs) {
   EXPECT_STREQ(to_string(DeviceState::kHoming), "homing");
   EXPECT_STREQ(to_string(DeviceFault::kStale), "stale");
   EXPECT_STREQ(to_string(DeviceEventKind::kUnplugged), "unplugged");
+}
+
+}  // namespace
+}  // namespace vasculab
+
+namespace vasculab {
+namespace {
+
+TEST(HapticDevice, TimingMeasuresRateJitterAndOverrunsOfTheReadings) {
+  Probe p;
+  // periods: 1000 us nine times, then one of 3000 us (a late report), then 1000 again
+  int64_t t = 5000;
+  p.reading(0, false, t);
+  for (int i = 0; i < 9; ++i) p.reading(0, false, t += 1000);
+  p.reading(0, false, t += 3000);
+  p.reading(0, false, t += 1000);
+  const DeviceTiming& d = p.timing();
+  EXPECT_EQ(d.readings, 12);
+  // 11 periods: ten of 1000 and one of 3000
+  const double mean = (10 * 1000.0 + 3000.0) / 11.0;
+  const double var = (10 * (1000.0 - mean) * (1000.0 - mean) + (3000.0 - mean) * (3000.0 - mean)) / 11.0;
+  EXPECT_NEAR(d.period_us_mean, mean, 1e-9);
+  EXPECT_NEAR(d.jitter_us_rms, std::sqrt(var), 1e-9);
+  EXPECT_EQ(d.period_us_max, 3000);
+  EXPECT_EQ(d.overruns, 1);
+  EXPECT_NEAR(d.rate_hz, 11.0 / 13000e-6, 1e-6);
 }
 
 }  // namespace

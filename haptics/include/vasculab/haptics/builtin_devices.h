@@ -77,7 +77,8 @@ class EmulatorDevice final : private EmulatorHolder, public ProtocolDevice {
 
 /// A device by its registry name: "null", "mock" (the emulator holding its instruments still),
 /// "emulator", "script:FILE", "replay:FILE" (a .vdr record of input reports,
-/// devices/replay_transport.h), "hid:VID:PID[:SERIAL]", "usb:VID:PID". InputError("--device", ...) naming the accepted names for anything else (and the
+/// devices/replay_transport.h), "keyboard", "gamepad[:N]" (glfw_devices.h; open, pump and close
+/// those on the main thread), "hid:VID:PID[:SERIAL]", "usb:VID:PID". InputError("--device", ...) naming the accepted names for anything else (and the
 /// file's errors for a script, the selector's for hid and usb).
 /// With `record_path` not empty, the device's input reports are recorded there (a .vdr file,
 /// written when the device closes): InputError("--record", ...) for devices without a transport

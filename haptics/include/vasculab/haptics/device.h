@@ -68,6 +68,17 @@ struct DeviceEvent {
   int64_t time_us = 0;
 };
 
+/// How a device's readings arrive, from their host times: measured by the base over the readings
+/// since the last connect. Read it on the loop's thread, or after the loop has stopped.
+struct DeviceTiming {
+  int64_t readings = 0;          ///< readings noted
+  double rate_hz = 0.0;          ///< (readings - 1) / (last time - first time)
+  double period_us_mean = 0.0;   ///< mean time between readings, µs
+  double jitter_us_rms = 0.0;    ///< standard deviation of that time, µs
+  int64_t period_us_max = 0;     ///< longest time between readings, µs
+  int64_t overruns = 0;          ///< times between readings over 1.5 times the mean before them (a late or lost report)
+};
+
 /// A device. The base keeps the lifecycle state, the fault and a fixed-capacity event queue, and
 /// turns successive readings into edge events (note_reading); implementations drive the rest.
 class HapticDevice {
@@ -90,6 +101,11 @@ class HapticDevice {
   virtual bool submit(const DeviceCommand& command) = 0;
   /// Sends zero force and disconnects. Safe to call twice; destructors of implementations call it.
   virtual void close() = 0;
+  /// Main-thread work, called by the program's main thread every few ms at host time now_us (the
+  /// loop's clock): devices whose inputs come from the window system (keyboard, gamepad: GLFW
+  /// takes its input on the main thread only) sample them here, and poll() on the loop's thread
+  /// reads the latest sample. Default: nothing. Never throws.
+  virtual void pump(int64_t now_us) { (void)now_us; }
 
   DeviceState state() const { return state_; }
   DeviceFault fault() const { return fault_; }
@@ -97,6 +113,8 @@ class HapticDevice {
   /// are dropped and counted.
   bool next_event(DeviceEvent& out);
   int64_t dropped_events() const { return dropped_events_; }
+  /// Rate, jitter and overruns of the readings since the last connect (DeviceTiming).
+  const DeviceTiming& timing() const { return timing_; }
 
  protected:
   void set_state(DeviceState s) { state_ = s; }
@@ -106,9 +124,16 @@ class HapticDevice {
   void clear_fault() { fault_ = DeviceFault::kNone; }
   void push_event(DeviceEventKind kind, int index, int64_t time_us);
   /// Edge events from `now` against the previous reading: one press and one release per button
-  /// edge, channels added and removed. The first reading after reset_edges() raises none.
+  /// edge, channels added and removed; and the timing of readings (timing()). The first reading
+  /// after reset_edges() raises none.
   void note_reading(const DeviceReading& now);
-  void reset_edges() { have_last_ = false; }
+  /// Forgets the last reading (no edges against it) and restarts the timing.
+  void reset_edges() {
+    have_last_ = false;
+    timing_ = DeviceTiming{};
+    period_m2_ = 0.0;
+    first_us_ = 0;
+  }
 
  private:
   DeviceState state_ = DeviceState::kDisconnected;
@@ -119,6 +144,9 @@ class HapticDevice {
   int64_t dropped_events_ = 0;
   DeviceReading last_{};
   bool have_last_ = false;
+  DeviceTiming timing_{};
+  double period_m2_ = 0.0;  // Welford's sum of squared deviations of the periods
+  int64_t first_us_ = 0;
 };
 
 }  // namespace vasculab

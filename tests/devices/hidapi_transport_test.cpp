@@ -3,12 +3,14 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <unistd.h>
 
 #include "test_support.h"
+#include "vasculab/devices/protocol.h"
 
 namespace vasculab {
 namespace {
@@ -134,6 +136,134 @@ TEST(HidapiTransport, UmockdevEnumeratesAnEmulatedDeviceAndNamesItWhenOpenFails)
   EXPECT_NE(other_serial.open(), TransportStatus::kOk);
   EXPECT_NE(other_serial.last_error().find("no HID device with that VID:PID and serial"), std::string::npos)
       << other_serial.last_error();
+}
+
+// umockdev's script notation for one block: bytes < 32 as '^' + (b + 64), '^' as "^`", the
+// rest verbatim
+std::string umockdev_block(const uint8_t* data, size_t n) {
+  std::string out;
+  for (size_t i = 0; i < n; ++i) {
+    const uint8_t b = data[i];
+    if (b == '^') out += "^`";
+    else if (b < 32) out += {'^', static_cast<char>(b + 64)};
+    else out += static_cast<char>(b);
+  }
+  return out;
+}
+
+constexpr int kStreamReports = 20;
+
+protocol::InputReport stream_report(int i) {
+  protocol::InputReport r;
+  r.sequence = static_cast<uint16_t>(100 + i);
+  r.device_time_us = static_cast<uint32_t>(1000 * i);
+  r.channels[0].present = true;
+  r.channels[0].depth_mm = 0.5 * i;       // exact in µm
+  r.channels[0].roll_rad = -0.001 * i;    // exact in µrad
+  r.buttons = static_cast<uint16_t>(i % 2);
+  r.deadman = r.homed = true;
+  return r;
+}
+
+protocol::OutputReport stream_command() {
+  protocol::OutputReport o;
+  o.sequence = 7;
+  o.enable = true;
+  o.channels[0].force_N = -1.25;
+  o.channels[1].torque_Nmm = 3.5;
+  o.watchdog_ms = 50;
+  return o;
+}
+
+// the real hidapi driver against a scripted device under umockdev: the hidraw ioctls hidapi asks
+// for on open (descriptor size, descriptor, raw info), then a stream of input reports, one output
+// report that must match byte for byte, and more input reports. Outside umockdev the test runs
+// itself again under umockdev-run.
+TEST(HidapiTransport, UmockdevStreamsInputReportsAndTakesAnOutputReport) {
+  if (std::getenv("UMOCKDEV_DIR") == nullptr) {
+    if (std::system("command -v umockdev-run >/dev/null 2>&1") != 0) {
+      GTEST_SKIP() << "umockdev-run is not installed (Debian package umockdev)";
+    }
+    const std::filesystem::path dir = test::scratch_dir();
+    std::ofstream(dir / "hid.umockdev") << kUmockdevHid;
+    // the report descriptor of kUmockdevHid, as HIDIOCGRDESCSIZE and HIDIOCGRDESC return it
+    const std::string desc = "0600FF0901A101150026FF0075089540090181020940910200C0";
+    char size_hex[16];
+    std::snprintf(size_hex, sizeof size_hex, "%02X000000", static_cast<unsigned>(desc.size() / 2));
+    std::ofstream(dir / "hid.ioctl") << "@DEV /dev/hidraw0\n"
+                                     << "HIDIOCGRDESCSIZE 0 " << size_hex << "\n"
+                                     << "HIDIOCGRDESC 0 " << size_hex << desc << "\n"
+                                     << "HIDIOCGRAWINFO 0 03000000ADDEEFBE\n";
+    std::ofstream script(dir / "hid.script", std::ios::binary);
+    uint8_t buf[protocol::kInputReportSize];
+    // the host speaks first, as a device driver does on connect: a zero-force report (umockdev
+    // 0.17 replays a script that opens with a read from its start again after the first write)
+    uint8_t zero[protocol::kOutputReportSize];
+    ASSERT_EQ(protocol::encode_output(protocol::OutputReport{}, zero), protocol::DecodeStatus::kOk);
+    script << "w 0 " << umockdev_block(zero, sizeof zero) << "\n";
+    for (int i = 0; i < kStreamReports; ++i) {
+      ASSERT_EQ(protocol::encode_input(stream_report(i), buf), protocol::DecodeStatus::kOk);
+      script << "r 2 " << umockdev_block(buf, sizeof buf) << "\n";
+      if (i == kStreamReports / 2 - 1) {
+        uint8_t out[protocol::kOutputReportSize];
+        ASSERT_EQ(protocol::encode_output(stream_command(), out), protocol::DecodeStatus::kOk);
+        script << "w 0 " << umockdev_block(out, sizeof out) << "\n";
+      }
+    }
+    script.close();
+    char self[4096] = {0};
+    ASSERT_GT(readlink("/proc/self/exe", self, sizeof(self) - 1), 0);
+    const std::filesystem::path log = dir / "umockdev.log";
+    const std::string command = "umockdev-run --device '" + (dir / "hid.umockdev").string() + "' --ioctl /dev/hidraw0='" +
+                                (dir / "hid.ioctl").string() + "' --script /dev/hidraw0='" + (dir / "hid.script").string() +
+                                "' -- '" + self + "' --gtest_filter=" +
+                                ::testing::UnitTest::GetInstance()->current_test_info()->test_suite_name() + "." +
+                                ::testing::UnitTest::GetInstance()->current_test_info()->name() + " > '" + log.string() + "' 2>&1";
+    const int rc = std::system(command.c_str());
+    std::stringstream text;
+    text << std::ifstream(log).rdbuf();
+    if (rc != 0 && (text.str().find("does not come first") != std::string::npos || text.str().find("umockdev") == 0)) {
+      GTEST_SKIP() << "umockdev cannot preload here (a sanitizer build?): " << text.str();
+    }
+    EXPECT_EQ(rc, 0) << text.str();
+    return;
+  }
+  HidapiTransport hid(DeviceSelector{0xdead, 0xbeef, "SN42"});
+  ASSERT_EQ(hid.open(), TransportStatus::kOk) << hid.last_error();
+  uint8_t zero[protocol::kOutputReportSize];
+  ASSERT_EQ(protocol::encode_output(protocol::OutputReport{}, zero), protocol::DecodeStatus::kOk);
+  EXPECT_EQ(hid.write(zero, sizeof zero), TransportStatus::kOk) << hid.last_error();
+  uint8_t buf[64];
+  auto read_report = [&](int i) {
+    size_t n = 0;
+    // one report's size: hidraw returns one report per read, but umockdev's emulated node is a
+    // byte stream, where a larger read would take the next report's start too
+    ASSERT_EQ(hid.read(buf, protocol::kInputReportSize, n, 2000), TransportStatus::kOk) << "report " << i << ": " << hid.last_error();
+    protocol::InputReport r;
+    uint8_t expected[protocol::kInputReportSize];
+    protocol::encode_input(stream_report(i), expected);
+    std::string got_hex, want_hex;
+    for (size_t k = 0; k < n; ++k) got_hex += std::to_string(buf[k]) + " ";
+    for (uint8_t b : expected) want_hex += std::to_string(b) + " ";
+    ASSERT_EQ(protocol::decode_input(buf, n, r), protocol::DecodeStatus::kOk)
+        << "report " << i << " of " << n << " bytes: " << got_hex << "\nwanted " << want_hex;
+    const protocol::InputReport want = stream_report(i);
+    EXPECT_EQ(r.sequence, want.sequence);
+    EXPECT_EQ(r.device_time_us, want.device_time_us);
+    EXPECT_EQ(r.channels[0].depth_mm, want.channels[0].depth_mm);
+    EXPECT_NEAR(r.channels[0].roll_rad, want.channels[0].roll_rad, 1e-9);  // 1 µrad resolution
+    EXPECT_EQ(r.buttons, want.buttons);
+    EXPECT_TRUE(r.homed);
+  };
+  for (int i = 0; i < kStreamReports / 2; ++i) read_report(i);
+  uint8_t out[protocol::kOutputReportSize];
+  ASSERT_EQ(protocol::encode_output(stream_command(), out), protocol::DecodeStatus::kOk);
+  EXPECT_EQ(hid.write(out, sizeof out), TransportStatus::kOk) << hid.last_error();
+  for (int i = kStreamReports / 2; i < kStreamReports; ++i) read_report(i);
+  // the script is spent: nothing more arrives
+  size_t n = 0;
+  EXPECT_EQ(hid.read(buf, sizeof buf, n, 50), TransportStatus::kTimeout);
+  hid.close();
 }
 
 }  // namespace

@@ -1,7 +1,15 @@
-// libusb: enumeration and the failure paths that need no device
+// libusb: enumeration (also of a device umockdev emulates) and the failure paths that need no
+// device
 #include "vasculab/devices/libusb_transport.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "test_support.h"
 
 namespace vasculab {
 namespace {
@@ -42,6 +50,66 @@ TEST(LibusbTransport, CallsOnAClosedTransportFailWithoutThrowing) {
   EXPECT_NE(usb.last_error().find("closed"), std::string::npos);
   usb.close();
   usb.close();
+}
+
+// a USB device (dead:beef) as umockdev describes it: its sysfs attributes and the binary
+// descriptors libusb reads (device; one configuration with a HID interface and interrupt
+// endpoints 0x81 in and 0x02 out, 64 bytes each)
+const char* kUmockdevUsb = R"(P: /devices/pci0000:00/0000:00:14.0/usb1/1-1
+N: bus/usb/001/002
+E: DEVNAME=/dev/bus/usb/001/002
+E: DEVTYPE=usb_device
+E: SUBSYSTEM=usb
+E: BUSNUM=001
+E: DEVNUM=002
+E: PRODUCT=dead/beef/100
+A: idVendor=dead
+A: idProduct=beef
+A: manufacturer=Vasculab
+A: product=Test Handle
+A: serial=SN42
+A: busnum=1
+A: devnum=2
+A: bcdDevice=0100
+A: bConfigurationValue=1
+A: bNumConfigurations=1
+A: speed=12
+H: descriptors=1201000200000040ADDEEFBE000101020301090229000101008032090400000203000000092111010001221A000705810340000107050203400001
+)";
+
+// outside umockdev the test runs itself again under umockdev-run; inside, libusb enumerates the
+// emulated device by its descriptors. (Its strings come by control transfers, which umockdev
+// does not answer without a recorded exchange; nor is a streamed exchange emulated: umockdev
+// 0.17 replays one URB at a time, and the transport keeps several in flight.)
+TEST(LibusbTransport, UmockdevEnumeratesAnEmulatedDevice) {
+  if (std::getenv("UMOCKDEV_DIR") == nullptr) {
+    if (std::system("command -v umockdev-run >/dev/null 2>&1") != 0) {
+      GTEST_SKIP() << "umockdev-run is not installed (Debian package umockdev)";
+    }
+    const std::filesystem::path dir = test::scratch_dir();
+    std::ofstream(dir / "usb.umockdev") << kUmockdevUsb;
+    char self[4096] = {0};
+    ASSERT_GT(readlink("/proc/self/exe", self, sizeof(self) - 1), 0);
+    const std::filesystem::path log = dir / "umockdev.log";
+    const std::string command = "umockdev-run --device '" + (dir / "usb.umockdev").string() + "' -- '" + self +
+                                "' --gtest_filter=" + ::testing::UnitTest::GetInstance()->current_test_info()->test_suite_name() +
+                                "." + ::testing::UnitTest::GetInstance()->current_test_info()->name() + " > '" +
+                                log.string() + "' 2>&1";
+    const int rc = std::system(command.c_str());
+    std::stringstream text;
+    text << std::ifstream(log).rdbuf();
+    if (rc != 0 && (text.str().find("does not come first") != std::string::npos || text.str().find("umockdev") == 0)) {
+      GTEST_SKIP() << "umockdev cannot preload here (a sanitizer build?): " << text.str();
+    }
+    EXPECT_EQ(rc, 0) << text.str();
+    return;
+  }
+  const std::vector<DeviceInfo> devices = enumerate_usb(0xdead, 0xbeef);
+  ASSERT_EQ(devices.size(), 1u);
+  EXPECT_EQ(devices[0].vendor_id, 0xdead);
+  EXPECT_EQ(devices[0].product_id, 0xbeef);
+  EXPECT_EQ(devices[0].path, "usb:1-2");
+  EXPECT_TRUE(enumerate_usb(0xdead, 0xbeee).empty());
 }
 
 }  // namespace

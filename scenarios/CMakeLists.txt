@@ -1,5 +1,7 @@
-add_library(vasculab_scenarios STATIC src/cli_scenarios.cpp)
+# every .cpp under src/: scenario files, sessions, journals, scoring, results
+file(GLOB VASCULAB_SCENARIOS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(vasculab_scenarios STATIC ${VASCULAB_SCENARIOS_SOURCES})
 add_library(vasculab::scenarios ALIAS vasculab_scenarios)
 target_include_directories(vasculab_scenarios PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(vasculab_scenarios PUBLIC vasculab::simulator PRIVATE CLI11::CLI11)
+target_link_libraries(vasculab_scenarios PUBLIC vasculab::simulator PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json)
 vasculab_warnings(vasculab_scenarios)

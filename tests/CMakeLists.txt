@@ -50,6 +50,13 @@ if(VASCULAB_HAPTICS_TESTS)
     LIBS vasculab::haptics nlohmann_json::nlohmann_json X11::X11 ${CMAKE_DL_LIBS})
 endif()
 
+# one foo_test.cpp per scenarios/src/foo.cpp
+file(GLOB VASCULAB_SCENARIOS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/*_test.cpp)
+if(VASCULAB_SCENARIOS_TESTS)
+  vasculab_test_suite(scenarios_tests SOURCES ${VASCULAB_SCENARIOS_TESTS} support/malloc_count.cpp
+    LIBS vasculab::scenarios nlohmann_json::nlohmann_json)
+endif()
+
 # the program as a user runs it: app/cli_test.cpp plus one app/cli_<group>_test.cpp per command group
 file(GLOB VASCULAB_CLI_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/app/cli_*test.cpp)
 vasculab_test_suite(app_tests SOURCES ${VASCULAB_CLI_TESTS}

@@ -125,6 +125,48 @@ TEST(Session, AScriptSteersTheWireIntoTheLeftRenalByDepthAndRoll) {
   EXPECT_EQ(st.metrics.contrast_ml, 0.0);
 }
 
+// the demo's manoeuvre: the angled wire leads out of the Cobra parked at the sheath, is turned
+// into the left renal artery and on deep into it; then the catheter is advanced over the wire
+// into the artery
+const char* kPairScript = R"js({"format": "vasculab-session-script", "format_version": 1, "steps": [
+  {"note": "the wire up the aorta, its tip turned away", "move": {"wire": {"speed_mm_per_s": 40}},
+   "until": {"tip": "wire", "superior_of": "left_renal_ostium", "by_mm": 12}, "timeout_s": 20},
+  {"note": "turn the wire's tip towards the ostium", "move": {"wire": {"speed_mm_per_s": 0, "aim": "left_renal_ostium"}},
+   "until": {"tip": "wire", "faces": "left_renal_ostium", "within_deg": 17, "for_s": 0.1}, "timeout_s": 10},
+  {"note": "pull back below the ostium, holding the aim", "move": {"wire": {"speed_mm_per_s": -10}},
+   "until": {"any": [{"tip": "wire", "in_branch": "left_renal"}, {"tip": "wire", "inferior_of": "left_renal_ostium", "by_mm": 8}]}},
+  {"note": "advance, aiming, until the wire enters the artery (or passes it: turn again)", "move": {"wire": {"speed_mm_per_s": 20}},
+   "until": {"any": [{"tip": "wire", "in_branch": "left_renal"}, {"tip": "wire", "superior_of": "left_renal_ostium", "by_mm": 12}]},
+   "retry": {"if": {"tip": "wire", "superior_of": "left_renal_ostium", "by_mm": 12}, "goto": 1}, "timeout_s": 20},
+  {"note": "the wire deep into the artery, its roll held", "move": {"wire": {"speed_mm_per_s": 20, "roll_speed_rad_per_s": 0}},
+   "until": {"tip": "wire", "within_mm": 3, "of": "left_renal_wire"}, "timeout_s": 20},
+  {"note": "the catheter over the wire into the artery", "move": {"wire": {"stop": true}, "catheter": {"speed_mm_per_s": 40}},
+   "until": {"reached": "left_renal"}, "timeout_s": 30}]})js";
+
+TEST(Session, ACatheterFollowsTheScriptedWireIntoTheLeftRenal) {
+  const PhantomScene& sc = phantom_scene();
+  Scenario scn = wire_scenario(sc);
+  scn.instruments = {ScenarioInstrument{"cobra-c2-5f", "catheter", "", 20.0}, ScenarioInstrument{"glidewire-035-angled", "wire", "catheter", 25.0}};
+  const Vector3d ostium = sc.landmark("left_renal_ostium"), target = sc.landmark("left_renal_target");
+  // the catheter's goal 15 mm into the artery, the wire's deeper
+  scn.targets = {ScenarioTarget{"left_renal", ostium + 15.0 * (target - ostium).normalized(), 5.0, "left_renal"},
+                 ScenarioTarget{"left_renal_wire", target, 3.0, "left_renal"}};
+  scn.task.goals = {ScenarioGoal{"left_renal", "catheter"}};
+  const SessionModel m = make_session_model(scn, sc.vessel, specs_for(scn), &sc.phantom.centreline, &sc.phantom.landmarks);
+  const SessionScript script = parse_session_script(kPairScript, "pair.json", script_names(m));
+  SessionState st = start_session(m, 60.0);
+  const SessionRunResult r = run_script_session(m, script, SessionRunOptions{}, st, nullptr);
+  std::printf("coaxial session: %s after %.3f s simulated (%.1f s wall); catheter depth %.1f, wire depth %.1f mm\n", r.stopped_because.c_str(),
+              st.time_s, r.wall_s, st.sim.rods[0].depth_mm, st.sim.rods[1].depth_mm);
+  for (const SessionEvent& e : st.events)
+    if (e.kind == SessionEvent::Kind::kScriptStep || e.kind == SessionEvent::Kind::kGoalReached)
+      std::printf("  %8.3f s %s %d\n", e.time_s, to_string(e.kind), e.index);
+  ASSERT_FALSE(r.script_failed) << r.failure;
+  ASSERT_TRUE(st.goal_reached[0]);
+  EXPECT_LT((st.sim.rods[0].tip_mm - scn.targets[0].point_mm).norm(), 5.0);
+  EXPECT_EQ(st.metrics.solver_failures, 0);
+}
+
 // the same session twice: bit-identical states and metrics
 TEST(Session, TwoRunsAreBitIdentical) {
   const PhantomScene& sc = phantom_scene();

@@ -63,7 +63,7 @@ void Sha256::update(const void* data, size_t size) {
   fill_ = size;
 }
 
-std::string Sha256::hex() {
+std::array<uint8_t, 32> Sha256::digest() {
   // padding: 0x80, zeros, then the message length in bits (big-endian)
   const uint64_t bits = bytes_ * 8;
   const uint8_t one = 0x80, zero = 0;
@@ -72,11 +72,26 @@ std::string Sha256::hex() {
   uint8_t len[8];
   for (int i = 0; i < 8; ++i) len[i] = static_cast<uint8_t>(bits >> (56 - 8 * i));
   update(len, 8);
+  std::array<uint8_t, 32> out{};
+  for (size_t i = 0; i < 8; ++i)
+    for (size_t b = 0; b < 4; ++b) out[4 * i + b] = static_cast<uint8_t>(h_[i] >> (24 - 8 * b));
+  return out;
+}
+
+std::string Sha256::hex() {
   static const char* digits = "0123456789abcdef";
   std::string out;
-  for (uint32_t v : h_)
-    for (int s = 28; s >= 0; s -= 4) out.push_back(digits[(v >> s) & 0xf]);
+  for (uint8_t v : digest()) {
+    out.push_back(digits[v >> 4]);
+    out.push_back(digits[v & 0xf]);
+  }
   return out;
+}
+
+std::array<uint8_t, 32> sha256_digest(const void* data, size_t size) {
+  Sha256 h;
+  h.update(data, size);
+  return h.digest();
 }
 
 std::string sha256_hex(const std::string& bytes) {

@@ -1,6 +1,7 @@
 // SHA-256 against the FIPS 180-4 / NIST example vectors.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <fstream>
 #include <string>
 
@@ -26,6 +27,23 @@ TEST(Sha256, NistVectors) {
     left -= n;
   }
   EXPECT_EQ(h.hex(), "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+}
+
+TEST(Sha256, DigestIsTheHexDigestsBytes) {
+  // "abc": ba7816bf 8f01cfea ... (FIPS 180-4 example), as bytes
+  const auto d = sha256_digest("abc", 3);
+  EXPECT_EQ(d[0], 0xba);
+  EXPECT_EQ(d[1], 0x78);
+  EXPECT_EQ(d[2], 0x16);
+  EXPECT_EQ(d[3], 0xbf);
+  EXPECT_EQ(d[31], 0xad);
+  std::string hex;
+  for (uint8_t b : d) {
+    char two[3];
+    std::snprintf(two, sizeof two, "%02x", b);
+    hex += two;
+  }
+  EXPECT_EQ(hex, "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
 }
 
 TEST(Sha256, FileMatchesBytesAndMissingFileIsNamed) {

@@ -14,6 +14,9 @@ class Sha256 {
   Sha256();
   void update(const void* data, size_t size);
   void update(const std::string& bytes) { update(bytes.data(), bytes.size()); }
+  /// The 32-byte digest (big-endian words, as FIPS 180-4 prints it); no allocation. The hasher is
+  /// spent: call digest() or hex() once.
+  std::array<uint8_t, 32> digest();
   /// The digest as 64 lowercase hexadecimal digits.
   std::string hex();
 
@@ -24,6 +27,10 @@ class Sha256 {
   size_t fill_ = 0;
   uint64_t bytes_ = 0;
 };
+
+/// SHA-256 of `size` bytes at `data` as 32 bytes, without allocating: for state hashes in
+/// real-time loops (e.g. a session journal's periodic state-hash records).
+std::array<uint8_t, 32> sha256_digest(const void* data, size_t size);
 
 /// SHA-256 of a string's bytes, 64 lowercase hex digits.
 std::string sha256_hex(const std::string& bytes);

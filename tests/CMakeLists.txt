@@ -60,7 +60,7 @@ endif()
 # the program as a user runs it: app/cli_test.cpp plus one app/cli_<group>_test.cpp per command group
 file(GLOB VASCULAB_CLI_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/app/cli_*test.cpp)
 vasculab_test_suite(app_tests SOURCES ${VASCULAB_CLI_TESTS}
-  LIBS vasculab::modeller nlohmann_json::nlohmann_json)
+  LIBS vasculab::modeller vasculab::scenarios nlohmann_json::nlohmann_json)
 add_dependencies(app_tests vasculab)
 
 # peak memory of reading a 512x512x600 DICOM series (writes ~315 MB of scratch files, ~1 min)

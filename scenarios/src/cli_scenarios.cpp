@@ -2,9 +2,14 @@
 
 #include <CLI/CLI.hpp>
 
+#include "cli_journal.h"
+
 namespace vasculab {
 
-// no scenario commands yet: authoring, sessions and scoring arrive with issue #11.
-void register_scenarios_commands(CLI::App& /*app*/) {}
+// authoring, sessions and scoring arrive with issue #11; the journal commands are here
+void register_scenarios_commands(CLI::App& app) {
+  register_journal_command(app);
+  register_journal_bench(app);
+}
 
 }  // namespace vasculab

@@ -19,6 +19,7 @@ find_package(X11 REQUIRED)  # the keyboard-device tests type keys through Xlib a
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 find_package(ZLIB REQUIRED)     # crc32 of the session journal
+find_package(SQLite3 REQUIRED)  # the results database
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
 

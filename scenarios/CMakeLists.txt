@@ -3,5 +3,5 @@ file(GLOB VASCULAB_SCENARIOS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DI
 add_library(vasculab_scenarios STATIC ${VASCULAB_SCENARIOS_SOURCES})
 add_library(vasculab::scenarios ALIAS vasculab_scenarios)
 target_include_directories(vasculab_scenarios PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(vasculab_scenarios PUBLIC vasculab::simulator PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json ZLIB::ZLIB)
+target_link_libraries(vasculab_scenarios PUBLIC vasculab::simulator PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json ZLIB::ZLIB SQLite::SQLite3)
 vasculab_warnings(vasculab_scenarios)

@@ -54,7 +54,7 @@ endif()
 file(GLOB VASCULAB_SCENARIOS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scenarios/*_test.cpp)
 if(VASCULAB_SCENARIOS_TESTS)
   vasculab_test_suite(scenarios_tests SOURCES ${VASCULAB_SCENARIOS_TESTS} support/malloc_count.cpp
-    LIBS vasculab::scenarios nlohmann_json::nlohmann_json)
+    LIBS vasculab::scenarios nlohmann_json::nlohmann_json SQLite::SQLite3)
 endif()
 
 # the program as a user runs it: app/cli_test.cpp plus one app/cli_<group>_test.cpp per command group

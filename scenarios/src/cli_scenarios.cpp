@@ -6,10 +6,11 @@
 
 namespace vasculab {
 
-// authoring, sessions and scoring arrive with issue #11; the journal commands are here
+// authoring, sessions and scoring arrive with issue #11; the journal and results commands are here
 void register_scenarios_commands(CLI::App& app) {
   register_journal_command(app);
   register_journal_bench(app);
+  register_results_command(app);
 }
 
 }  // namespace vasculab

@@ -106,6 +106,7 @@ void JournalWriter::open(const std::filesystem::path& path, const void* header, 
   }
   path_ = path;
   fd_ = fd;
+  opened_ = true;
   options_ = options;
   failed_ = false;
   error_.clear();
@@ -136,6 +137,7 @@ void JournalWriter::open(const std::filesystem::path& path, const void* header, 
     const std::string why = error();
     ::close(fd_);
     fd_ = -1;
+    opened_ = false;
     throw RuntimeError(why);
   }
 }

@@ -309,6 +309,8 @@ TEST(Journal, TheScheduleWritesEvery100msAndSyncsEverySecond) {
   w.poll(2.5);  // nothing new: no sync
   EXPECT_EQ(w.stats().syncs, 1u);
   EXPECT_TRUE(w.close(4));
+  EXPECT_TRUE(w.ok());  // still after close
+  EXPECT_FALSE(w.is_open());
   EXPECT_EQ(w.stats().records_synced, 5u);
 }
 
@@ -345,6 +347,7 @@ TEST(Journal, OpenRefusesExistingFilesMissingFoldersAndBadOptions) {
       EXPECT_NE(std::string(err.what()).find("No space left"), std::string::npos) << err.what();
     }
     EXPECT_FALSE(w.is_open());
+    EXPECT_FALSE(w.ok());
   }
   // the reader names a missing file
   const std::string r = test::input_error_of([&] { read_journal(test::scratch_dir() / "missing.vlj"); });

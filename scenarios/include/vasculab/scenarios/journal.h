@@ -112,8 +112,9 @@ class JournalWriter {
   bool close(int64_t time_us, const void* payload = nullptr, size_t size = 0) noexcept;
 
   bool is_open() const { return fd_ >= 0; }
-  /// False once a write or fsync failed (or the writer was never opened); error() says why.
-  bool ok() const { return fd_ >= 0 && !failed_.load(std::memory_order_acquire); }
+  /// False once a write or fsync failed (or the writer was never opened); error() says why. It
+  /// stays as it was after close(), so a session can check it then.
+  bool ok() const { return opened_ && !failed_.load(std::memory_order_acquire); }
   /// "journal FILE: write failed: No space left on device" and the like; empty while ok().
   std::string error() const;
   const std::filesystem::path& path() const { return path_; }
@@ -133,6 +134,7 @@ class JournalWriter {
 
   std::filesystem::path path_;
   int fd_ = -1;
+  bool opened_ = false;  // open() succeeded (ok() is then the error state)
   JournalWriterOptions options_;
   // mu_ guards active_ and the append-side counters; io_mu_ serialises file I/O (poll, flush, close)
   mutable std::mutex mu_, io_mu_, error_mu_;

@@ -268,10 +268,7 @@ double SessionWorld::tip_off_axis(int role) const {
   return rs.tip_direction.cross(axis).norm();
 }
 
-void session_step(const SessionModel& m, const SessionControls& c, SessionState& s) {
-  const double dt = m.instruments.solver.dt_s;
-  const ScriptActions& a = c.actions;
-  // ---- session actions
+void apply_session_actions(const SessionModel& m, const ScriptActions& a, SessionState& s) {
   if (a.fluoro == 1 && !s.fluoro_on) {
     s.fluoro_on = true;
     s.next_pulse_s = s.time_s;  // the first pulse at once
@@ -309,7 +306,10 @@ void session_step(const SessionModel& m, const SessionControls& c, SessionState&
     ++s.metrics.instrument_exchanges;
     push_event(s, SessionEvent::Kind::kSelect, a.select, 0.0);
   }
-  // ---- instrument inputs
+}
+
+void compute_session_inputs(const SessionModel& m, const SessionControls& c, SessionState& s) {
+  const double dt = m.instruments.solver.dt_s;
   const SessionWorld world(m, s);
   for (size_t r = 0; r < s.inputs.instruments.size(); ++r) {
     InstrumentInput& u = s.inputs.instruments[r];
@@ -379,7 +379,10 @@ void session_step(const SessionModel& m, const SessionControls& c, SessionState&
       }
     }
   }
-  // ---- physics
+}
+
+void advance_session(const SessionModel& m, SessionState& s) {
+  const double dt = m.instruments.solver.dt_s;
   const int64_t failures_before = s.sim.stats.solver_failures;
   step(m.instruments, m.vessel, s.inputs, s.sim);
   s.time_s += dt;
@@ -470,6 +473,12 @@ void session_step(const SessionModel& m, const SessionControls& c, SessionState&
   }
 }
 
+void session_step(const SessionModel& m, const SessionControls& c, SessionState& s) {
+  apply_session_actions(m, c.actions, s);
+  compute_session_inputs(m, c, s);
+  advance_session(m, s);
+}
+
 std::vector<CriterionResult> score_session(const SessionModel& m, const SessionState& s, double& score) {
   const ScenarioTask& task = m.scenario.task;
   const ScenarioScoring& sc = m.scenario.scoring;
@@ -531,7 +540,7 @@ SessionRunResult run_script_session(const SessionModel& m, const SessionScript& 
       break;
     }
     const bool all_goals = s.goals_done == static_cast<int>(m.goal_target.size());
-    if (script_done(script, ss) && was_done && (!o.stop_when_done || all_goals)) {
+    if (script_done(script, ss) && was_done && o.stop_when_done && all_goals) {
       res.stopped_because = "script done";
       break;
     }

@@ -140,8 +140,15 @@ struct SessionControls {
 
 /// Advances the session one instrument step (model.instruments.solver.dt_s): the actions, the
 /// instruments' proximal inputs (aim steering included), the physics, and the metrics and events.
-/// No allocation in steady state; never throws.
+/// No allocation in steady state; never throws. The three parts it runs, in order, are below: a
+/// replay runs the first and last and sets state.inputs from its record in between.
 void session_step(const SessionModel& model, const SessionControls& controls, SessionState& state);
+/// Fluoroscopy pedal, contrast injection, C-arm pose and instrument selection.
+void apply_session_actions(const SessionModel& model, const ScriptActions& actions, SessionState& state);
+/// state.inputs from the controls' motions (or a device's targets).
+void compute_session_inputs(const SessionModel& model, const SessionControls& controls, SessionState& state);
+/// The physics step under state.inputs, then fluoroscopy pulses, contrast, goals and metrics.
+void advance_session(const SessionModel& model, SessionState& state);
 
 /// The world a script sees (tips, points, branches, facing) over a model and a state.
 class SessionWorld final : public ScriptWorld {
@@ -177,7 +184,7 @@ class SessionObserver {
 
 struct SessionRunOptions {
   double duration_s = 0.0;       ///< simulated seconds at most (0: the task's time limit)
-  bool stop_when_done = true;    ///< end once the script has finished and every goal is reached
+  bool stop_when_done = true;    ///< end once the script has finished and every goal is reached (false: run the whole duration)
   bool realtime = false;         ///< pace the steps to the wall clock
 };
 

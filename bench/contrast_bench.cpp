@@ -181,6 +181,12 @@ void BM_ContrastStepPhantom(benchmark::State& state) {
   state.counters["cells"] = static_cast<double>(m.cell_volume_mm3.size());
   state.counters["segments"] = static_cast<double>(m.segments.size());
   state.counters["substeps"] = st.last_substeps;
+  // the flows the Murray split gives, ml/s
+  for (const auto& b : m.branches) {
+    if (b.name == "left_renal") state.counters["left_renal_ml_per_s"] = b.flow_ml_per_s;
+    if (b.name == "left_common_iliac") state.counters["left_iliac_ml_per_s"] = b.flow_ml_per_s;
+    if (b.name == "sma") state.counters["sma_ml_per_s"] = b.flow_ml_per_s;
+  }
 }
 BENCHMARK(BM_ContrastStepPhantom)->Arg(30)->Arg(1000)->ArgName("steps_per_s")->Unit(benchmark::kMicrosecond);
 

@@ -438,7 +438,13 @@ void step_contrast(const ContrastModel& m, const ContrastInputs& in, ContrastSta
     if (!valid) {
       ++st.faults;
     } else if (st.bolus_delivered_ml < in.volume_ml) {
-      inj = nearest_cell(m, in.tip_mm, &st.tip_offset_mm);
+      // the nearest cell, searched again only when the tip has moved
+      if (st.injection_cell >= 0 && in.tip_mm == st.mapped_tip_mm) {
+        inj = st.injection_cell;
+      } else {
+        inj = nearest_cell(m, in.tip_mm, &st.tip_offset_mm);
+        st.mapped_tip_mm = in.tip_mm;
+      }
       if (inj >= 0) {
         st.injection_cell = inj;
         q = in.rate_ml_per_s * kMm3PerMl;

@@ -8,6 +8,7 @@
 // simulator; step_contrast() never throws and allocates nothing. Units: mm, s, ml (= 1000 mm^3);
 // positions LPS mm. The law and its sources are written down in CONTRAST.md.
 #include <cstdint>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -124,6 +125,7 @@ struct ContrastState {
   std::vector<double> junction_c;    ///< per junction: mixed concentration of its inflow
   std::vector<double> share;         ///< per branch: fraction of the injection flow through it
   int32_t share_branch = -1;         ///< the branch `share` was computed for
+  Vec3 mapped_tip_mm = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());  ///< tip of injection_cell
 };
 
 /// A state of `model` with no contrast anywhere, all buffers allocated.

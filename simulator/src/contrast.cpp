@@ -40,6 +40,9 @@ void check_options(const ContrastOptions& o) {
   if (o.max_substeps < 1) bad("--max-substeps", o.max_substeps, "an integer >= 1");
   if (o.root_mm && !o.root_mm->allFinite())
     throw InputError("--root", "the root point must be finite (LPS mm)");
+  for (const auto& [name, w] : o.flow_weights)
+    if (!std::isfinite(w) || w <= 0.0)
+      throw InputError("--flow-weight", name + "=" + format_number(w) + " is out of range; accepted: a finite weight > 0");
 }
 
 // a branch's polyline with arc lengths and the radii used for its cells
@@ -105,6 +108,17 @@ ContrastModel make_contrast_model(const Centreline& centreline, const ContrastOp
     }
   }
   const Centreline chains = centreline_from_graph(graph, root);
+  if (!options.flow_weights.empty()) {
+    std::vector<std::string> names;
+    for (const auto& b : centreline.branches) names.push_back(b.name);
+    for (const auto& [name, w] : options.flow_weights)
+      if (std::find(names.begin(), names.end(), name) == names.end()) {
+        const std::string near = closest_name(name, names);
+        throw InputError("--flow-weight", "no branch is named '" + name + "'" +
+                                              (near.empty() ? std::string() : "; did you mean '" + near + "'?") +
+                                              " accepted: the centreline's branch names");
+      }
+  }
 
   // names: the source branch holding each edge
   std::vector<std::pair<std::pair<int32_t, int32_t>, int32_t>> edge_name;
@@ -217,6 +231,7 @@ ContrastModel make_contrast_model(const Centreline& centreline, const ContrastOp
     br.from_junction = junction_of[static_cast<size_t>(nodes.front())];
     br.to_junction = junction_of[static_cast<size_t>(nodes.back())];
     br.length_mm = chain_length[oriented[bi].chain];
+    if (auto w = options.flow_weights.find(br.name); w != options.flow_weights.end()) br.flow_weight = w->second;
     // a junction node's radius is the inscribed sphere of the union: take the neighbour's
     BranchLine pl;
     double arc = 0.0;
@@ -264,8 +279,11 @@ ContrastModel make_contrast_model(const Centreline& centreline, const ContrastOp
     const auto& j = m.junctions[static_cast<size_t>(br.from_junction)];
     const bool takes_flow = br.from_junction != br.to_junction;
     double denom = 0.0;
-    for (int32_t o : j.out) denom += std::pow(m.branches[static_cast<size_t>(o)].radius_mm, exponent);
-    br.split_fraction = takes_flow && denom > 0.0 ? std::pow(br.radius_mm, exponent) / denom : 0.0;
+    for (int32_t o : j.out) {
+      const auto& c = m.branches[static_cast<size_t>(o)];
+      denom += c.flow_weight * std::pow(c.radius_mm, exponent);
+    }
+    br.split_fraction = takes_flow && denom > 0.0 ? br.flow_weight * std::pow(br.radius_mm, exponent) / denom : 0.0;
   }
   for (auto& br : m.branches) {
     const auto& j = m.junctions[static_cast<size_t>(br.from_junction)];

@@ -89,6 +89,49 @@ TEST(Contrast, MurraySplitOnAYIsTheCubeOfTheRadiusRatio) {
   EXPECT_NEAR(branch(m2, "a").flow_ml_per_s / branch(m2, "b").flow_ml_per_s, 9.0 / 4.0, 1e-12);
 }
 
+TEST(Contrast, FlowWeightsScaleABranchsShare) {
+  ContrastOptions o;
+  o.total_flow_ml_per_s = 10.0;
+  o.flow_weights = {{"b", 2.0}};
+  const ContrastModel m = make_contrast_model(y_graph(), o);
+  EXPECT_NEAR(branch(m, "a").flow_ml_per_s / branch(m, "b").flow_ml_per_s, 27.0 / 16.0, 1e-12);
+  EXPECT_NEAR(branch(m, "a").flow_ml_per_s + branch(m, "b").flow_ml_per_s, 10.0, 1e-12);
+  o.flow_weights = {{"bb", 2.0}};
+  try {
+    make_contrast_model(y_graph(), o);
+    ADD_FAILURE();
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.subject(), "--flow-weight");
+    EXPECT_NE(std::string(e.what()).find("did you mean 'b'"), std::string::npos) << e.what();
+  }
+  o.flow_weights = {{"b", 0.0}};
+  EXPECT_THROW(make_contrast_model(y_graph(), o), InputError);
+}
+
+TEST(Contrast, APartNotConnectedToTheRootCarriesNoFlowButKeepsInjectedMass) {
+  Centreline cl = y_graph();
+  cl.add_branch("island", add_line(cl, -1, Vec3(100, 0, 0), Vec3(100, 0, 30), 30, [](double) { return 1.0; }));
+  ContrastOptions o;
+  o.total_flow_ml_per_s = 10.0;
+  const ContrastModel m = make_contrast_model(cl, o);
+  const auto& island = branch(m, "island");
+  EXPECT_EQ(island.flow_ml_per_s, 0.0);
+  EXPECT_NEAR(branch(m, "trunk").flow_ml_per_s, 10.0, 1e-12);
+  // an injection there pushes its own flow through the island and out of its end
+  ContrastState st = make_contrast_state(m);
+  ContrastInputs in{true, Vec3(100, 0, 10), 0.5, 1.0};
+  for (int frame = 0; frame < 150; ++frame) {
+    step_contrast(m, in, st, 1.0 / 30.0);
+    ASSERT_NEAR(st.injected_ml, contrast_in_branches_ml(m, st) + st.washed_out_ml, 1e-12);
+  }
+  EXPECT_NEAR(st.injected_ml, 1.0, 1e-12);
+  EXPECT_GT(st.washed_out_ml, 0.5);
+  for (const auto& b : m.branches) {
+    if (b.name == "island") continue;
+    for (int32_t c = b.first_cell; c < b.first_cell + b.cell_count; ++c) EXPECT_EQ(st.c[static_cast<size_t>(c)], 0.0);
+  }
+}
+
 TEST(Contrast, BranchesAreOrientedDownstreamFromTheRootWhateverTheirStoredOrder) {
   // the Y with every branch stored backwards
   Centreline cl = y_graph();

@@ -9,6 +9,7 @@
 // positions LPS mm. The law and its sources are written down in CONTRAST.md.
 #include <cstdint>
 #include <limits>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -44,6 +45,10 @@ struct ContrastOptions {
   /// Inflow root: the end node (degree 1) nearest this point (LPS mm); unset: the end node with the
   /// largest radius.
   std::optional<Vec3> root_mm;
+  /// Per-branch weights on the split, by centreline branch name (> 0; 1 when absent): a branch's
+  /// share of its junction's outflow is w r^n / sum(w r^n). For beds Murray's law misjudges, e.g.
+  /// the kidneys' low resistance (see CONTRAST.md).
+  std::map<std::string, double> flow_weights;
 };
 
 /// One branch, oriented downstream (from the root's side to the outlet's).
@@ -54,6 +59,7 @@ struct ContrastBranch {
   int32_t to_junction = -1;         ///< and at the downstream end
   double length_mm = 0.0;
   double radius_mm = 0.0;           ///< the radius its flow share is computed from (mean of its non-junction nodes)
+  double flow_weight = 1.0;         ///< from ContrastOptions::flow_weights
   double flow_ml_per_s = 0.0;       ///< blood flow without an injection
   double split_fraction = 0.0;      ///< its share of its upstream junction's outflow
   int32_t first_cell = 0, cell_count = 0;
@@ -95,7 +101,8 @@ struct ContrastModel {
 /// graph, its branches only lend their names). Branches run between junctions and ends, oriented by
 /// increasing path distance from the root; parts not connected to the root carry no flow.
 /// Throws InputError naming the option ("--total-flow", "--murray-exponent", "--cell-mm",
-/// "--dispersion", "--segment-mm", "--max-courant", "--max-substeps") for a value out of range, and
+/// "--dispersion", "--segment-mm", "--max-courant", "--max-substeps", "--flow-weight": also for a
+/// name no branch has) for a value out of range, and
 /// InputError("centreline") for one without edges or with a node radius that is not finite and > 0.
 ContrastModel make_contrast_model(const Centreline& centreline, const ContrastOptions& options = {});
 

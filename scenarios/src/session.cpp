@@ -487,17 +487,17 @@ std::vector<CriterionResult> score_session(const SessionModel& m, const SessionS
   if (s.in_unsafe && s.time_s - s.unsafe_since_s >= 0.1 - 1e-9) ++unsafe;
   const bool all = s.goals_done == static_cast<int>(m.goal_target.size());
   std::vector<CriterionResult> out = {
-      {"targets_reached", static_cast<double>(s.goals_done), static_cast<double>(m.goal_target.size()), 0.0, all},
-      {"time_limit", s.metrics.procedure_time_s, task.time_limit_s, 0.0, all && s.metrics.procedure_time_s <= task.time_limit_s},
-      {"fluoro_budget", s.metrics.fluoro_time_s, task.fluoro_budget_s, 0.0, s.metrics.fluoro_time_s <= task.fluoro_budget_s},
-      {"contrast_budget", s.metrics.contrast_ml, task.contrast_budget_ml, 0.0, s.metrics.contrast_ml <= task.contrast_budget_ml + 1e-9},
-      {"unsafe_contacts", static_cast<double>(unsafe), 0.0, 0.0, unsafe == 0},
-      {"perforation_risk", static_cast<double>(s.metrics.perforation_events), 0.0, 0.0, s.metrics.perforation_events == 0},
-      {"max_wall_force", s.metrics.max_wall_force_N, sc.perforation_force_N, 0.0, s.metrics.max_wall_force_N <= sc.perforation_force_N},
+      {"targets_reached", static_cast<double>(s.goals_done), static_cast<double>(m.goal_target.size()), all, 1.0},
+      {"time_limit", s.metrics.procedure_time_s, task.time_limit_s, all && s.metrics.procedure_time_s <= task.time_limit_s, 1.0},
+      {"fluoro_budget", s.metrics.fluoro_time_s, task.fluoro_budget_s, s.metrics.fluoro_time_s <= task.fluoro_budget_s, 1.0},
+      {"contrast_budget", s.metrics.contrast_ml, task.contrast_budget_ml, s.metrics.contrast_ml <= task.contrast_budget_ml + 1e-9, 1.0},
+      {"unsafe_contacts", static_cast<double>(unsafe), 0.0, unsafe == 0, 1.0},
+      {"perforation_risk", static_cast<double>(s.metrics.perforation_events), 0.0, s.metrics.perforation_events == 0, 1.0},
+      {"max_wall_force", s.metrics.max_wall_force_N, sc.perforation_force_N, s.metrics.max_wall_force_N <= sc.perforation_force_N, 1.0},
   };
   double total = 0.0, got = 0.0;
   for (CriterionResult& c : out) {
-    const auto it = sc.weights.find(c.name);
+    const auto it = sc.weights.find(c.criterion);
     c.weight = it != sc.weights.end() ? it->second : 1.0;  // unlisted criteria weigh 1
     total += c.weight;
     if (c.passed) got += c.weight;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "vasculab/modeller/bundle.h"
+#include "vasculab/scenarios/results.h"
 #include "vasculab/scenarios/scenario.h"
 #include "vasculab/scenarios/session_script.h"
 #include "vasculab/simulator/catheter.h"
@@ -204,15 +205,10 @@ SessionRunResult run_script_session(const SessionModel& model, const SessionScri
 /// The controls a script's state gives (its latched motions, this tick's actions).
 void script_controls(const ScriptState& script_state, const ScriptActions& actions, SessionControls& controls);
 
-/// One scored criterion.
-struct CriterionResult {
-  std::string name;
-  double value = 0.0, threshold = 0.0, weight = 0.0;
-  bool passed = false;
-};
-
-/// The criteria of issue 11 scored against the scenario's thresholds and weights (FORMAT.md), and
-/// the score 0..100.
+/// The criteria of issue 11 (FORMAT.md: targets_reached, time_limit, fluoro_budget,
+/// contrast_budget, unsafe_contacts, perforation_risk, max_wall_force) scored against the
+/// scenario's thresholds and weights (a criterion the weights do not name weighs 1), and the
+/// score 0..100: 100 x the passed criteria's weight over all the weight.
 std::vector<CriterionResult> score_session(const SessionModel& model, const SessionState& state, double& score);
 
 }  // namespace vasculab

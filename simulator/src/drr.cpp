@@ -29,9 +29,9 @@ struct IndexRay {
 };
 
 // the part [t0, t1] (mm) of a ray inside the box [0, n]^3 and not behind its start; false when empty
-bool clip(const IndexRay& r, const int64_t n[3], double t_end, double& t0, double& t1) {
+bool clip(const IndexRay& r, const int64_t n[3], double t_end, double& t0, double& t1, bool& ends_inside) {
   t0 = 0.0;
-  t1 = t_end;
+  t1 = std::numeric_limits<double>::infinity();
   for (int a = 0; a < 3; ++a) {
     if (std::abs(r.e[a]) < 1e-300) {
       if (r.q0[a] < 0.0 || r.q0[a] >= static_cast<double>(n[a])) return false;
@@ -43,13 +43,16 @@ bool clip(const IndexRay& r, const int64_t n[3], double t_end, double& t0, doubl
     t0 = std::max(t0, ta);
     t1 = std::min(t1, tb);
   }
+  ends_inside = t_end < t1;
+  t1 = std::min(t1, t_end);
   return t0 < t1;
 }
 
 // exact integral of the piecewise-constant volume along r over [t0, t1] (Amanatides-Woo
 // traversal: every crossing of a voxel boundary ends a segment; t relative to t0, in float). A
 // branch-free slice-by-slice variant measured 3x slower: its load addresses wait on the crossings.
-float traverse_exact(const float* mu, const int64_t n[3], const IndexRay& r, double t0, double t1) {
+template <bool kEndsInside>
+float traverse_exact_loop(const float* mu, const int64_t n[3], const IndexRay& r, double t0, double t1) {
   // the entry cell (found a little inside the ray's part in the box), the next boundary on each
   // axis, the cells left to enter
   const double tm = t0 + 0.5 * std::min(t1 - t0, 1e-3);
@@ -86,21 +89,21 @@ float traverse_exact(const float* mu, const int64_t n[3], const IndexRay& r, dou
   // a segment ends at the ray's end inside the box, or at the box's exit (no cell left)
   for (;;) {
     if (tx <= ty && tx <= tz) {
-      if (tx >= tend) break;
+      if (kEndsInside && tx >= tend) break;
       acc += *p * (tx - tc);
       if (lx-- == 0) return acc;
       tc = tx;
       tx += dx;
       p += ox;
     } else if (ty <= tz) {
-      if (ty >= tend) break;
+      if (kEndsInside && ty >= tend) break;
       acc += *p * (ty - tc);
       if (ly-- == 0) return acc;
       tc = ty;
       ty += dy;
       p += oy;
     } else {
-      if (tz >= tend) break;
+      if (kEndsInside && tz >= tend) break;
       acc += *p * (tz - tc);
       if (lz-- == 0) return acc;
       tc = tz;
@@ -109,6 +112,12 @@ float traverse_exact(const float* mu, const int64_t n[3], const IndexRay& r, dou
     }
   }
   return acc + *p * (tend - tc);
+}
+
+// the loop without the end test when the ray leaves the box before it ends (the usual case: the
+// detector is outside the volume)
+float traverse_exact(const float* mu, const int64_t n[3], const IndexRay& r, double t0, double t1, bool ends_inside) {
+  return ends_inside ? traverse_exact_loop<true>(mu, n, r, t0, t1) : traverse_exact_loop<false>(mu, n, r, t0, t1);
 }
 
 // trilinear samples of mu where the ray crosses the centre plane of each slice of its dominant
@@ -155,7 +164,17 @@ float traverse_trilinear(const float* mu, const int64_t n[3], const IndexRay& r,
 template <class T>
 void convert(const Image<T>& img, HuMode mode, std::vector<float>& out) {
   out.resize(img.voxels.size());
-  for (size_t i = 0; i < img.voxels.size(); ++i) out[i] = mu_per_mm_from_hu(static_cast<double>(img.voxels[i]), mode);
+  if constexpr (sizeof(T) <= 2) {
+    // 8- and 16-bit voxels: a table of every value
+    std::vector<float> table(65536);
+    for (int v = 0; v < 65536; ++v) {
+      const T x = static_cast<T>(v);
+      table[static_cast<uint16_t>(x)] = mu_per_mm_from_hu(static_cast<double>(x), mode);
+    }
+    for (size_t i = 0; i < img.voxels.size(); ++i) out[i] = table[static_cast<uint16_t>(img.voxels[i])];
+  } else {
+    for (size_t i = 0; i < img.voxels.size(); ++i) out[i] = mu_per_mm_from_hu(static_cast<double>(img.voxels[i]), mode);
+  }
 }
 
 }  // namespace
@@ -220,11 +239,12 @@ void render_drr(const AttenuationVolume& volume, const ProjectionFrame& f, const
       const Vec3 e = (e00 + u * eu + v * ev) / len;
       IndexRay r{{q0.x(), q0.y(), q0.z()}, {e.x(), e.y(), e.z()}};
       double t0, t1;
-      if (!clip(r, n, len, t0, t1)) {
+      bool inside;
+      if (!clip(r, n, len, t0, t1, inside)) {
         row[u] = 0.0f;
         continue;
       }
-      row[u] = exact ? traverse_exact(mu, n, r, t0, t1) : traverse_trilinear(mu, n, r, t0, t1);
+      row[u] = exact ? traverse_exact(mu, n, r, t0, t1, inside) : traverse_trilinear(mu, n, r, t0, t1);
     }
   };
   // rows in blocks of 4, handed out in order to whichever thread is free
@@ -252,8 +272,9 @@ double line_integral_exact(const AttenuationVolume& volume, const Vec3& p_from_m
   const int64_t n[3] = {g.size[0], g.size[1], g.size[2]};
   IndexRay r{{q0.x(), q0.y(), q0.z()}, {e.x(), e.y(), e.z()}};
   double t0, t1;
-  if (!clip(r, n, len, t0, t1)) return 0.0;
-  return traverse_exact(volume.mu_per_mm.data(), n, r, t0, t1);
+  bool inside;
+  if (!clip(r, n, len, t0, t1, inside)) return 0.0;
+  return traverse_exact(volume.mu_per_mm.data(), n, r, t0, t1, inside);
 }
 
 namespace {

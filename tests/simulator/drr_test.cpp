@@ -246,12 +246,12 @@ TEST(Drr, PfmRoundTrip) {
   d.width = 3;
   d.height = 2;
   d.line_integral = {0.f, 1.f, 2.5f, 3.f, INFINITY, -1.f};
-  const fs::path p = test::scratch_dir() / "a.pfm";
+  const fs::path dir = test::scratch_dir(), p = dir / "a.pfm";
   write_pfm(d, p.string());
   const DrrImage e = read_pfm(p.string());
   EXPECT_EQ(e.width, 3);
   EXPECT_EQ(e.line_integral, d.line_integral);
-  const fs::path bad = test::scratch_dir() / "bad.pfm";
+  const fs::path bad = dir / "bad.pfm";
   std::FILE* f = std::fopen(bad.c_str(), "w");
   std::fputs("P6\n1 1\n255\n", f);
   std::fclose(f);

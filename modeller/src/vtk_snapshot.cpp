@@ -33,6 +33,7 @@
 #include "vasculab/common/atomic_file.h"
 #include "vasculab/common/error.h"
 #include "vasculab/common/private_display.h"
+#include "vasculab/modeller/png_io.h"
 #include "vasculab/modeller/snapshot.h"
 
 namespace vasculab {
@@ -363,6 +364,27 @@ void write_png(const RgbImage& image, const std::filesystem::path& path) {
   const size_t row = static_cast<size_t>(image.width) * 3;
   for (int y = 0; y < image.height; ++y)
     std::memcpy(px + static_cast<size_t>(image.height - 1 - y) * row, &image.rgb[static_cast<size_t>(y) * row], row);
+  AtomicOutput out(path);
+  vtkNew<vtkPNGWriter> w;
+  w->SetFileName(out.temp_path().c_str());
+  w->SetInputData(img);
+  w->Write();
+  if (w->GetErrorCode() != 0) throw RuntimeError(path.string() + ": cannot write the PNG picture");
+  out.commit();
+}
+
+void write_png_gray8(const std::vector<uint8_t>& pixels, int width, int height, const std::filesystem::path& path) {
+  if (width <= 0 || height <= 0 || pixels.size() != static_cast<size_t>(width) * height)
+    throw InputError("image", "a grey picture of width x height bytes is expected, got " + std::to_string(pixels.size()) +
+                                  " bytes for " + std::to_string(width) + "x" + std::to_string(height));
+  vtkNew<vtkImageData> img;
+  img->SetDimensions(width, height, 1);
+  img->AllocateScalars(VTK_UNSIGNED_CHAR, 1);
+  auto* px = static_cast<unsigned char*>(img->GetScalarPointer());
+  const size_t row = static_cast<size_t>(width);
+  // VTK's rows run from the bottom
+  for (int y = 0; y < height; ++y)
+    std::memcpy(px + static_cast<size_t>(height - 1 - y) * row, &pixels[static_cast<size_t>(y) * row], row);
   AtomicOutput out(path);
   vtkNew<vtkPNGWriter> w;
   w->SetFileName(out.temp_path().c_str());

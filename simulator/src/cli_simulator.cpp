@@ -18,6 +18,7 @@
 #include "vasculab/simulator/verify_physics.h"
 #include "vasculab/simulator/verify_wall.h"
 #include "bench_scenes.h"
+#include "cli_drr.h"
 #include "cli_wall.h"
 
 namespace vasculab {
@@ -195,6 +196,7 @@ void register_bench(CLI::App& app) {
   bench->require_subcommand(1);
   register_wall_bench(*bench);
   register_coupled_bench(*bench);
+  register_drr_bench(*bench);
   struct Args {
     int nodes = 256, steps = 2000, iterations = 4;
     int triangles = 50000;
@@ -278,6 +280,7 @@ void register_bench(CLI::App& app) {
 void register_simulator_commands(CLI::App& app) {
   register_verify(app);
   register_bench(app);
+  register_drr_command(app);
 }
 
 }  // namespace vasculab

@@ -13,6 +13,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
+#include <sys/resource.h>
 #include <unistd.h>
 #include <string>
 #include <vector>
@@ -165,8 +166,15 @@ CArmGeometry geometry_from(const GeometryArgs& a, const ImageGeometry& ct) {
 
 // ---- plastimatch as a subprocess ---------------------------------------------------------------
 
+// CPU seconds used so far by this process (all threads) or by its finished children
+double cpu_s(int who) {
+  rusage u{};
+  getrusage(who, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
 struct PlastimatchRun {
-  double wall_s = 0.0;
+  double wall_s = 0.0, cpu_s = 0.0;
   double reported_total_s = NAN, reported_io_s = NAN;
   DrrImage image;
 };
@@ -185,6 +193,7 @@ PlastimatchRun run_plastimatch(const fs::path& mha, const CArmGeometry& g, const
                           vec_arg(g.vup) + " -O '" + (dir / "plastimatch_").string() + "' '" + mha.string() + "' 2>&1";
   PlastimatchRun r;
   const auto t0 = std::chrono::steady_clock::now();
+  const double c0 = cpu_s(RUSAGE_CHILDREN);
   FILE* p = popen(cmd.c_str(), "r");
   if (!p) throw RuntimeError("cannot start plastimatch");
   std::string out;
@@ -192,6 +201,7 @@ PlastimatchRun run_plastimatch(const fs::path& mha, const CArmGeometry& g, const
   while (size_t k = std::fread(buf, 1, sizeof buf, p)) out.append(buf, k);
   const int rc = pclose(p);
   r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  r.cpu_s = cpu_s(RUSAGE_CHILDREN) - c0;
   if (rc != 0) throw RuntimeError("plastimatch drr failed (" + cmd + "): " + out);
   auto reported = [&](const std::string& key) {
     const size_t at = out.rfind(key);
@@ -304,9 +314,10 @@ void register_drr_bench(CLI::App& bench) {
       "drr",
       "Time DRRs in one run: (a) ours, exact, --pixels square detector, --threads threads, AP plastimatch-style pose "
       "(SAD 1000, SID 1500, 400 mm detector, isocentre at the CT's centre) on the 512x512x400 phantom (1 mm) or --ct; (b) "
-      "`plastimatch drr -i exact` on the same input and pose as a subprocess (its wall time, and the times it prints), and "
-      "the ratio; (c) a moving C-arm: full re-renders (exact and trilinear) of the CT resampled to 1.5 mm over --frames "
-      "poses, median per frame.");
+      "`plastimatch drr -i exact` on the same input and pose as a subprocess (its wall and CPU time, and the total it "
+      "prints, which excludes reading the file), and the ratios; (c) a moving C-arm: full re-renders (exact and trilinear) of the CT resampled to 1.5 mm over --frames "
+      "poses, median per frame. CPU times (all threads) are printed beside wall times: on a busy machine CPU time / "
+      "threads is what the wall time would be on free cores.");
   sub->add_option("--ct", a->ct, "a CT instead of the phantom");
   sub->add_option("--pixels", a->pixels, "detector pixels per side")->check(CLI::Range(16, 4096));
   sub->add_option("--threads", a->threads, "our threads (plastimatch gets as many OpenMP threads)")->check(CLI::Range(1, 256));
@@ -348,13 +359,16 @@ void register_drr_bench(CLI::App& bench) {
     j["convert_ms"] = ms_since(t);
     const ProjectionFrame f = resolve(g);
     DrrImage ours;
-    std::vector<double> runs;
+    std::vector<double> runs, cpu;
     for (int k = 0; k < 3; ++k) {
       t = clock::now();
+      const double c0 = cpu_s(RUSAGE_SELF);
       render_drr(mu, f, o, ours);
       runs.push_back(ms_since(t));
+      cpu.push_back(1000.0 * (cpu_s(RUSAGE_SELF) - c0));
     }
     j["ours_exact_ms"] = median(runs);
+    j["ours_exact_cpu_ms"] = median(cpu);
     j["ours_threads"] = a->threads;
     // (b) plastimatch
     if (!a->no_plastimatch) {
@@ -365,10 +379,12 @@ void register_drr_bench(CLI::App& bench) {
         write_image(ct, dir / "ct.mha");
         const PlastimatchRun p = run_plastimatch(dir / "ct.mha", g, dir, a->threads);
         j["plastimatch_wall_ms"] = 1000.0 * p.wall_s;
+        j["plastimatch_cpu_ms"] = 1000.0 * p.cpu_s;
         j["plastimatch_reported_total_ms"] = 1000.0 * p.reported_total_s;
         j["plastimatch_reported_io_ms"] = 1000.0 * p.reported_io_s;
         j["speedup_vs_plastimatch_wall"] = 1000.0 * p.wall_s / median(runs);
-        j["speedup_vs_plastimatch_excluding_io"] = 1000.0 * (p.reported_total_s - p.reported_io_s) / median(runs);
+        j["speedup_vs_plastimatch_reported_total"] = 1000.0 * p.reported_total_s / median(runs);
+        j["cpu_ratio_plastimatch_over_ours"] = 1000.0 * p.cpu_s / median(cpu);
         if (p.image.width == ours.width && p.image.height == ours.height) {
           const auto [ncc, scale] = ncc_and_scale(ours, p.image);
           j["ncc_vs_plastimatch"] = ncc;
@@ -394,18 +410,21 @@ void register_drr_bench(CLI::App& bench) {
       CArmGeometry c;
       c.detector_px = {{a->pixels, a->pixels}};
       c.isocentre_mm = volume_centre_mm(mu15.geometry);
-      std::vector<double> frame_ms;
+      std::vector<double> frame_ms, frame_cpu_ms;
       for (int k = 0; k < a->frames; ++k) {
         c.lao_deg = -40.0 + 80.0 * k / (a->frames - 1);
         c.cranial_deg = 20.0 * std::sin(0.7 * k);
         c.table_mm = Vec3(3.0 * k, 0.0, -2.0 * k);
         t = clock::now();
+        const double c0 = cpu_s(RUSAGE_SELF);
         r.render(c);
         frame_ms.push_back(ms_since(t));
+        frame_cpu_ms.push_back(1000.0 * (cpu_s(RUSAGE_SELF) - c0));
       }
       const std::string name = alg == DrrAlgorithm::kExact ? "exact" : "trilinear";
       j["moving_" + name + "_frame_ms_median"] = median(frame_ms);
       j["moving_" + name + "_frame_ms_max"] = *std::max_element(frame_ms.begin(), frame_ms.end());
+      j["moving_" + name + "_frame_cpu_ms_median"] = median(frame_cpu_ms);
     }
     j["moving_frames"] = a->frames;
     j["pixels"] = a->pixels;

@@ -81,10 +81,15 @@ float traverse_exact_loop(const float* mu, const int64_t n[3], const IndexRay& r
   }
   const float tend = static_cast<float>(t1 - t0);
   const float* p = mu + c[0] + stride[1] * c[1] + stride[2] * c[2];
-  float tx = tnext[0], ty = tnext[1], tz = tnext[2];
-  int64_t lx = left[0], ly = left[1], lz = left[2];
-  const float dx = tdelta[0], dy = tdelta[1], dz = tdelta[2];
-  const int64_t ox = step_off[0], oy = step_off[1], oz = step_off[2];
+  // the ray's dominant axis (most crossings) is tested first
+  int d0 = 0;
+  for (int a = 1; a < 3; ++a)
+    if (std::abs(r.e[a]) > std::abs(r.e[d0])) d0 = a;
+  const int d1 = (d0 + 1) % 3, d2 = (d0 + 2) % 3;
+  float tx = tnext[d0], ty = tnext[d1], tz = tnext[d2];
+  int64_t lx = left[d0], ly = left[d1], lz = left[d2];
+  const float dx = tdelta[d0], dy = tdelta[d1], dz = tdelta[d2];
+  const int64_t ox = step_off[d0], oy = step_off[d1], oz = step_off[d2];
   float tc = 0.0f, acc = 0.0f;
   // a segment ends at the ray's end inside the box, or at the box's exit (no cell left)
   for (;;) {

@@ -215,7 +215,8 @@ bool SessionRecorder::finish(const SessionState& state, const std::string& summa
   return journal_.close(micros(state.time_s), summary_json.data(), summary_json.size());
 }
 
-ReplayResult replay_session(const SessionModel& m, const JournalReadResult& journal, SessionState& s) {
+ReplayResult replay_session(const SessionModel& m, const JournalReadResult& journal, SessionState& s, SessionObserver* observer) {
+  SessionControls seen;
   ReplayResult r;
   r.journal_stop = journal_stop_name(journal.stop);
   r.journal_message = journal.message;
@@ -233,11 +234,13 @@ ReplayResult replay_session(const SessionModel& m, const JournalReadResult& jour
         have_actions = true;
         break;
       case kRecordInputs: {
-        apply_session_actions(m, have_actions ? pending : ScriptActions{}, s);
+        seen.actions = have_actions ? pending : ScriptActions{};
+        apply_session_actions(m, seen.actions, s);
         have_actions = false;
         decode_inputs(rec.payload, s.inputs);
         advance_session(m, s);
         ++r.steps;
+        if (observer) observer->on_step(m, seen, s);
         break;
       }
       case kRecordStateHash: {

@@ -84,6 +84,8 @@ struct ReplayResult {
 /// Reruns a journal from its inputs on `model` (the session model rebuilt from the header's
 /// scenario): each recorded step's actions and inputs are applied and every recorded state hash
 /// is compared. `state` ends as the replayed session's. Stops at the last sound record.
-ReplayResult replay_session(const SessionModel& model, const JournalReadResult& journal, SessionState& state);
+/// `observer` (may be null) sees every replayed step (its controls carry the step's actions).
+ReplayResult replay_session(const SessionModel& model, const JournalReadResult& journal, SessionState& state,
+                            SessionObserver* observer = nullptr);
 
 }  // namespace vasculab

@@ -19,6 +19,10 @@ struct ScenarioPatient {
   std::string recipe;
   std::string bundle;
   std::map<std::string, std::string> images;
+  // resolved by load_scenario (absolute, normalised; empty when not given):
+  std::filesystem::path recipe_file;   ///< the recipe file (in the folder, or the shipped one)
+  std::filesystem::path bundle_dir;    ///< the bundle folder
+  std::map<std::string, std::filesystem::path> image_files;  ///< `images`, ${VASCULAB_DATA} expanded
 };
 
 /// One instrument of the scenario, from the catalogue (scenarios/instruments/ID.json).

@@ -192,6 +192,15 @@ void print_plain(const json& j) {
       for (const auto& f : value)
         std::cout << "faces: tag " << f["tag"] << " " << (f["name"].get<std::string>().empty() ? "(unnamed)" : f["name"].get<std::string>())
                   << "  triangles " << f["triangles"] << "  area " << f["area_mm2"].get<double>() << " mm2\n";
+    } else if (key == "phi_tags") {
+      // names only: the values never leave the reader
+      std::vector<std::string> names;
+      for (const auto& n : value) names.push_back(n.get<std::string>());
+      std::string list;
+      for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+      std::cout << "patient-identifying tags (names only, values never shown): " << (names.empty() ? "none" : list) << "\n";
+    } else if (key == "phi_present") {
+      continue;
     } else if (key == "branches") {
       for (const auto& b : value)
         std::cout << "branch: " << b["name"].get<std::string>() << "  points " << b["points"] << "  length "

@@ -3,11 +3,13 @@
 #include <CLI/CLI.hpp>
 
 #include "cli_journal.h"
+#include "cli_scenario.h"
 
 namespace vasculab {
 
-// authoring, sessions and scoring arrive with issue #11; the journal and results commands are here
+// the scenario files (`scenario new|validate|show|pack`), the journal and results commands
 void register_scenarios_commands(CLI::App& app) {
+  register_scenario_commands(app);
   register_journal_command(app);
   register_journal_bench(app);
   register_results_command(app);

@@ -720,7 +720,7 @@ Scenario parse_scenario_folder(const fs::path& dir, const ValidateOptions& optio
     c.add("/format", *v, "must be \"vasculab-scenario\"");
   else if (v && !v->is_string())
     c.add("/format", *v, "must be the string \"vasculab-scenario\", got " + type_of(*v));
-  if (const Json* v = c.required(doc, "", "format_version"); v && !(v->is_number_integer() && v->get<long long>() == 1))
+  if (const Json* v = c.required(doc, "", "format_version"); v && !(v->is_number() && v->get<double>() == 1.0))
     c.add("/format_version", *v, "must be 1 (the only scenario format version this program reads)");
   if (const Json* v = c.required(doc, "", "id"); v && c.string(*v, "/id", s.id) && !valid_id(s.id))
     c.add("/id", *v, "must be lower-case letters, digits, '-', '_' or '.'");

@@ -146,7 +146,8 @@ std::string session_report_html(const ReportInputs& in) {
   }
   if (!in.view3d_png.empty())
     o << "<h2>Vessel, coloured by wall force</h2><figure><img alt='the vessel coloured by the largest wall force at each point' src='data:image/png;base64,"
-      << base64(in.view3d_png) << "'><figcaption>The largest wall contact force (N) felt at each point of the lumen over the session.</figcaption></figure>\n";
+      << base64(in.view3d_png) << "'><figcaption>The largest wall contact force (N) felt at each point of the lumen over the session"
+      << (in.view3d_clip_N > 0 ? ", the scale clipped at " + num(in.view3d_clip_N) + " N" : std::string()) << ".</figcaption></figure>\n";
   o << "<h2>Events</h2><table><tr><th>time (s)</th><th>event</th><th>index</th><th>value</th></tr>";
   for (const SessionEvent& e : in.events)
     o << "<tr><td>" << num(e.time_s) << "</td><td>" << to_string(e.kind) << "</td><td>" << e.index << "</td><td>" << num(e.value) << "</td></tr>";

@@ -22,6 +22,7 @@ struct ReportInputs {
   int fluoro_width = 0, fluoro_height = 0;
   std::vector<std::array<double, 2>> tip_path_px;  ///< the tip's path on the fluoroscopy picture, pixels
   std::vector<uint8_t> view3d_png;   ///< a PNG (may be empty)
+  double view3d_clip_N = 0.0;        ///< the 3-D view's colour scale ends here (0: not clipped)
 };
 
 /// The page. Plain HTML5 with inline SVG and base64 images; no script, no external resource.

@@ -13,7 +13,7 @@ DEB_PACKAGES := build-essential cmake ccache pkg-config xvfb xauth \
 
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: all deps configure build test demo asan tsan bench soak fuzz clean
+.PHONY: all deps configure build test demo demo-modeller asan tsan bench soak fuzz clean
 
 all: build
 
@@ -37,9 +37,23 @@ build: configure
 test: build
 	cd $(BUILD) && ctest --output-on-failure -j$(JOBS) -LE soak
 
-# the main job on the built-in phantom. Until the end-to-end session exists this generates the
-# phantom and prints `vasculab info` for its CT, mask and centreline.
+# the main job on the built-in phantom (issue 11): the phantom-renal scenario's bundle built (cached
+# in the build folder), a headless scripted session taking the Cobra over the angled wire from the
+# right femoral access into the left renal artery with contrast on the way, recorded, with its
+# fluoroscopy frames, metrics and report in demo-output/.
 demo: build
+	rm -rf demo-output && mkdir -p demo-output
+	$(BUILD)/bin/vasculab scenario validate scenarios/phantom-renal --cache $(BUILD)/cache
+	$(BUILD)/bin/vasculab run scenarios/phantom-renal --headless --script scenarios/phantom-renal/script.json \
+	  --record demo-output/session.vjl --frames demo-output/frames --fps 4 --frame-pixels 512 \
+	  --metrics demo-output/metrics.json --db demo-output/results.sqlite --trainee demo --cache $(BUILD)/cache
+	$(BUILD)/bin/vasculab report demo-output/session.vjl -o demo-output/report.html --cache $(BUILD)/cache
+	@echo "demo: $$(ls demo-output/frames | wc -l) fluoroscopy frames in demo-output/frames, metrics in demo-output/metrics.json"
+	@echo "demo: the report is $(CURDIR)/demo-output/report.html"
+
+# the modeller's chain on the built-in phantom: generated, its centreline, meshes, tetrahedra, a
+# picture, and the bundle built from its recipe and validated
+demo-modeller: build
 	$(BUILD)/bin/vasculab phantom --out $(BUILD)/demo/phantom
 	$(BUILD)/bin/vasculab info $(BUILD)/demo/phantom/ct.mha
 	$(BUILD)/bin/vasculab info $(BUILD)/demo/phantom/lumen.mha

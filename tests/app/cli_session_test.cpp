@@ -1,0 +1,130 @@
+// `vasculab run`, `replay` and `report` as a user runs them on the shipped phantom-renal scenario
+// with its script: the target is reached, the journal replays bit for bit, a run killed with
+// SIGKILL replays up to its last record, the report is written, and bad input is refused by name.
+#include <gtest/gtest.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "test_support.h"
+
+namespace vasculab {
+namespace {
+
+using test::run_vasculab;
+using test::shell_quote;
+
+// each test builds the bundle into a cache of its own in its scratch folder (about 10 s): ctest
+// runs tests in parallel, and two builds into one scenario-bundles folder at once would race
+std::string cache(const std::filesystem::path& dir) { return (dir / "cache").string(); }
+std::string scenario() { return (test::source_dir() / "scenarios" / "phantom-renal").string(); }
+std::string script() { return (test::source_dir() / "scenarios" / "phantom-renal" / "script.json").string(); }
+
+TEST(CliSession, TheShippedScriptReachesTheTargetAndReplaysBitForBit) {
+  const std::filesystem::path dir = test::scratch_dir();
+  const std::string journal = (dir / "s.vjl").string(), db = (dir / "r.sqlite").string();
+  auto r = run_vasculab("run " + shell_quote(scenario()) + " --headless --script " + shell_quote(script()) + " --record " + shell_quote(journal) +
+                        " --frames " + shell_quote((dir / "frames").string()) + " --fps 2 --metrics " + shell_quote((dir / "metrics.json").string()) +
+                        " --db " + shell_quote(db) + " --trainee t01 --cache " + shell_quote(cache(dir)) + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["all_targets_reached"].get<bool>()) << r.out;
+  ASSERT_EQ(j["targets"].size(), 1u);
+  EXPECT_EQ(j["targets"][0]["name"], "left_renal");
+  EXPECT_TRUE(j["targets"][0]["reached"].get<bool>());
+  EXPECT_FALSE(j["script_failed"].get<bool>());
+  EXPECT_GE(j["frames_written"].get<int>(), 10);
+  EXPECT_GT(j["metrics"]["contrast_ml"].get<double>(), 5.0);
+  EXPECT_GT(j["metrics"]["fluoro_frames"].get<int>(), 100);
+  int pngs = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir / "frames")) pngs += e.path().extension() == ".png";
+  EXPECT_EQ(pngs, j["frames_written"].get<int>());
+  const auto m = nlohmann::json::parse(std::ifstream(dir / "metrics.json"));
+  EXPECT_EQ(m["targets"], j["targets"]);
+  EXPECT_EQ(m["all_targets_reached"], j["all_targets_reached"]);
+  // the database holds the session
+  r = run_vasculab("results --db " + shell_quote(db) + " --trainee t01 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("phantom-renal"), std::string::npos) << r.out;
+  // replayed from its inputs: every state hash
+  r = run_vasculab("replay " + shell_quote(journal) + " --cache " + shell_quote(cache(dir)) + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const auto rp = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(rp["reproduced"].get<bool>());
+  EXPECT_TRUE(rp["ended"].get<bool>());
+  EXPECT_GT(rp["hashes_checked"].get<int>(), 100);
+  EXPECT_EQ(rp["hashes_matched"], rp["hashes_checked"]);
+  EXPECT_TRUE(rp["all_targets_reached"].get<bool>());
+  // the report
+  const std::string html = (dir / "report.html").string();
+  r = run_vasculab("report " + shell_quote(journal) + " -o " + shell_quote(html) + " --cache " + shell_quote(cache(dir)) + " --no-3d");
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  std::stringstream page;
+  page << std::ifstream(html).rdbuf();
+  EXPECT_NE(page.str().find("every target reached"), std::string::npos);
+  EXPECT_NE(page.str().find("data:image/png;base64,"), std::string::npos);  // the fluoroscopy snapshot
+}
+
+TEST(CliSession, ARunKilledWithSigkillReplaysUpToItsLastRecord) {
+  const std::filesystem::path dir = test::scratch_dir();
+  const std::string journal = (dir / "k.vjl").string();
+  // the bundle first (cached), so that the run is past its start when it is killed
+  ASSERT_EQ(run_vasculab("scenario validate " + shell_quote(scenario()) + " --cache " + shell_quote(cache(dir))).exit_code, 0);
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string bin = test::vasculab_binary().string(), sc = scenario(), sp = script(), ca = cache(dir);
+    const int null = ::open("/dev/null", O_WRONLY);
+    dup2(null, 1);
+    dup2(null, 2);
+    execl(bin.c_str(), bin.c_str(), "run", sc.c_str(), "--headless", "--realtime", "--script", sp.c_str(), "--record", journal.c_str(), "--no-db",
+          "--cache", ca.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // wait until the journal has grown past a second of the session, then kill it mid-run
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (std::chrono::steady_clock::now() < give_up &&
+         (!std::filesystem::exists(journal) || std::filesystem::file_size(journal) < 300000))
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  kill(pid, SIGKILL);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status));
+  auto r = run_vasculab("replay " + shell_quote(journal) + " --cache " + shell_quote(cache(dir)) + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const auto rp = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(rp["ended"].get<bool>());
+  EXPECT_TRUE(rp["journal_clean"].get<bool>()) << rp["stop_detail"];
+  EXPECT_TRUE(rp["reproduced"].get<bool>());
+  EXPECT_GT(rp["hashes_checked"].get<int>(), 5);
+  EXPECT_EQ(rp["hashes_matched"], rp["hashes_checked"]);
+}
+
+TEST(CliSession, BadInputIsRefusedByName) {
+  const std::filesystem::path dir = test::scratch_dir();
+  auto r = run_vasculab("run " + shell_quote(scenario()) + " --script " + shell_quote(script()) + " --cache " + shell_quote(cache(dir)));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--headless"), std::string::npos) << r.err;
+  r = run_vasculab("run " + shell_quote(scenario()) + " --headless --cache " + shell_quote(cache(dir)));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("exactly one of --script FILE and --device SPEC"), std::string::npos) << r.err;
+  const std::filesystem::path bad = dir / "bad.json";
+  std::ofstream(bad) << R"({"format": "vasculab-session-script", "format_version": 1, "steps": [{"move": {"guidewire": {"speed_mm_per_s": 10}}}]})";
+  r = run_vasculab("run " + shell_quote(scenario()) + " --headless --no-db --script " + shell_quote(bad.string()) + " --cache " + shell_quote(cache(dir)));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("/steps/0/move/guidewire"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("accepted: catheter, wire"), std::string::npos) << r.err;
+  r = run_vasculab("replay " + shell_quote((dir / "none.vjl").string()));
+  EXPECT_EQ(r.exit_code, 2);
+}
+
+}  // namespace
+}  // namespace vasculab

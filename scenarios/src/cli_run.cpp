@@ -18,6 +18,8 @@
 #include "vasculab/modeller/image_io.h"
 #include "vasculab/modeller/phantom.h"
 #include "vasculab/scenarios/report.h"
+#include "vasculab/haptics/builtin_devices.h"
+#include "vasculab/scenarios/session_device.h"
 #include "vasculab/scenarios/session_fluoro.h"
 #include "vasculab/modeller/png_io.h"
 #include "vasculab/modeller/snapshot.h"
@@ -169,7 +171,9 @@ void register_run(CLI::App& app) {
   sub->add_flag("--headless", a->headless, "run without a window (required: the windowed view is not built yet)");
   sub->add_flag("--realtime", a->realtime, "pace the session to the wall clock (default: as fast as possible)");
   sub->add_option("--script", a->script, "an engineers' timeline of actions (vasculab-session-script, scenarios/SCRIPT.md)");
-  sub->add_option("--device", a->device, "drive the instruments from a device (see `vasculab devices`)");
+  sub->add_option("--device", a->device,
+                  "drive the instruments from a device (see `vasculab devices`), in real time: channel c moves instrument c, pedal 0 is "
+                  "fluoroscopy, the syringe injects, button 1 selects the next instrument; forces go back through the haptic loop");
   sub->add_option("--duration", a->duration_s, "simulated seconds at most (default: the task's time limit)")->check(CLI::Range(0.001, 86400.0));
   sub->add_option("--seed", a->seed, "the session's seed (noise of the fluoroscopy frames)");
   sub->add_option("--trainee", a->trainee, "a pseudonymous trainee id (A-Z a-z 0-9 . _ -)");
@@ -186,10 +190,12 @@ void register_run(CLI::App& app) {
     if (!a->headless) throw InputError("--headless", "is required: the windowed view is not built yet; run with --headless");
     if (a->script.empty() == a->device.empty())
       throw InputError("--script", "give exactly one of --script FILE and --device SPEC");
-    if (!a->device.empty())
-      throw InputError("--device", "device-driven sessions are not built yet; accepted for now: --script FILE");
     Loaded l = load_session(a->scenario, a->cache, a->json);
-    const SessionScript script = load_session_script(a->script, script_names(l.model));
+    // a script's names are checked before anything runs; a device is opened before the run too
+    SessionScript script;
+    std::unique_ptr<HapticDevice> device;
+    if (!a->script.empty()) script = load_session_script(a->script, script_names(l.model));
+    else device = open_device(a->device);
     const double duration = a->duration_s > 0.0 ? a->duration_s : l.scenario.task.time_limit_s;
     SessionState state = start_session(l.model, duration);
     std::unique_ptr<SessionRecorder> recorder;
@@ -201,7 +207,7 @@ void register_run(CLI::App& app) {
       h.bundle_manifest_sha256 = l.manifest_sha256;
       h.build = vasculab_build_id();
       h.trainee = a->trainee;
-      h.driver = "script " + a->script;
+      h.driver = a->script.empty() ? "device " + a->device : "script " + a->script;
       h.seed = a->seed;
       h.dt_s = l.model.instruments.solver.dt_s;
       recorder = std::make_unique<SessionRecorder>(a->record, h);
@@ -233,7 +239,23 @@ void register_run(CLI::App& app) {
     o.duration_s = a->duration_s;
     o.realtime = a->realtime;
     const std::string started_at = utc_now_iso8601();
-    const SessionRunResult res = run_script_session(l.model, script, o, state, &both);
+    SessionRunResult res;
+    Json device_json;
+    if (device) {
+      DeviceSessionOptions dopt;
+      dopt.duration_s = a->duration_s;
+      const DeviceSessionResult dr = run_device_session(l.model, *device, dopt, state, &both);
+      res.stopped_because = dr.stopped_because;
+      res.wall_s = dr.wall_s;
+      device_json = {{"spec", a->device},
+                     {"late_steps", dr.late_steps},
+                     {"max_force_N", dr.max_force_N},
+                     {"device_fault_ticks", dr.device_fault_ticks},
+                     {"realtime", dr.realtime},
+                     {"realtime_note", dr.realtime_note}};
+    } else {
+      res = run_script_session(l.model, script, o, state, &both);
+    }
     std::vector<CriterionResult> criteria;
     std::vector<TargetResult> targets;
     double score = 0.0;
@@ -249,6 +271,7 @@ void register_run(CLI::App& app) {
     summary["realtime_factor"] = res.wall_s > 0 ? state.time_s / res.wall_s : 0.0;
     summary["journal"] = a->record.empty() ? Json(nullptr) : Json(a->record);
     summary["frames_written"] = fluoro ? fluoro->frames_written() : 0;
+    if (device) summary["device"] = device_json;
     if (recorder && !recorder->finish(state, summary.dump()))
       throw RuntimeError("run: the journal failed: " + recorder->error());
     if (!a->metrics.empty()) write_text_file(a->metrics, assessment.dump(2) + "\n");

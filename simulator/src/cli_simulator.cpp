@@ -19,6 +19,7 @@
 #include "vasculab/simulator/verify_wall.h"
 #include "bench_scenes.h"
 #include "cli_drr.h"
+#include "cli_fluoro_demo.h"
 #include "cli_wall.h"
 
 namespace vasculab {
@@ -281,6 +282,7 @@ void register_simulator_commands(CLI::App& app) {
   register_verify(app);
   register_bench(app);
   register_drr_command(app);
+  register_fluoro_demo_command(app);
 }
 
 }  // namespace vasculab

@@ -128,3 +128,50 @@ TEST(CliSession, BadInputIsRefusedByName) {
 
 }  // namespace
 }  // namespace vasculab
+
+namespace vasculab {
+namespace {
+
+// a device drives the session: a scripted device pushes channel 0 (the catheter) 20 mm in a
+// second; the run lasts 1.5 s in real time, and its journal replays
+TEST(CliSession, ADeviceDrivesTheInstrumentsInRealTimeAndTheRunReplays) {
+  const std::filesystem::path dir = test::scratch_dir();
+  const std::filesystem::path dev = dir / "push.json";
+  std::ofstream(dev) << R"({"format": "vasculab-device-script", "format_version": 1,
+    "channels": [{"keys": [{"t_s": 0, "depth_mm": 0}, {"t_s": 1, "depth_mm": 20}]}, {"keys": [{"t_s": 0, "depth_mm": 0}]}]})";
+  const std::string journal = (dir / "d.vjl").string();
+  auto r = run_vasculab("run " + shell_quote(scenario()) + " --headless --device " + shell_quote("script:" + dev.string()) + " --duration 1.5 --no-db --record " +
+                        shell_quote(journal) + " --cache " + shell_quote(cache(dir)) + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["stopped_because"], "duration");
+  EXPECT_NEAR(j["time_s"].get<double>(), 1.5, 0.002);
+  EXPECT_GT(j["wall_s"].get<double>(), 1.4);  // paced to the clock
+  EXPECT_EQ(j["device"]["spec"], "script:" + dev.string());
+  // the catheter went in with the device: its tip travelled about the 20 mm pushed
+  EXPECT_GT(j["metrics"]["tip_paths"][0]["tip_path_mm"].get<double>(), 15.0);
+  r = run_vasculab("replay " + shell_quote(journal) + " --cache " + shell_quote(cache(dir)) + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  EXPECT_TRUE(nlohmann::json::parse(r.out)["reproduced"].get<bool>());
+}
+
+TEST(CliFluoroDemo, ThePhantomSequenceHasItsFramesAndItsRoadmap) {
+  const std::filesystem::path dir = test::scratch_dir() / "fd";
+  auto r = run_vasculab("fluoro-demo phantom -o " + shell_quote(dir.string()) + " --pixels 64 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  // 15 pulses/s over three runs: 0-2.9 s, 3-5 s, 5.5-8 s
+  EXPECT_EQ(j["frames"], 44 + 30 + 38);
+  EXPECT_TRUE(j["roadmap_ready"].get<bool>());
+  EXPECT_EQ(j["background_renders"], 2);  // AP, then LAO
+  int pngs = 0;
+  for (const auto& e : std::filesystem::directory_iterator(dir)) pngs += e.path().extension() == ".png";
+  EXPECT_EQ(pngs, j["frames"].get<int>());
+  EXPECT_TRUE(std::filesystem::exists(dir / "summary.json"));
+  r = run_vasculab("fluoro-demo " + shell_quote(test::scratch_dir().string()) + " -o " + shell_quote(dir.string()));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--ct"), std::string::npos) << r.err;
+}
+
+}  // namespace
+}  // namespace vasculab

@@ -57,6 +57,12 @@ class FluoroView {
   const std::vector<uint8_t>& render(double lao_deg, double cranial_deg, const std::vector<std::vector<Eigen::Vector3d>>& instruments,
                                      const std::vector<InstrumentXray>& looks, uint64_t frame_index);
 
+  /// The last frame's buffers: its line integrals, counts, log image (`measured`, what DSA and
+  /// roadmaps work on) and display.
+  const DetectorFrame& detector_frame() const { return frame_; }
+  /// The display window over the log image in the current pose (width, centre).
+  double window() const { return window_; }
+  double level() const { return level_; }
   int width() const { return detector_.options.width; }
   int height() const { return detector_.options.height; }
   const ContrastModel& contrast_model() const { return contrast_; }

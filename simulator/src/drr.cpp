@@ -20,6 +20,7 @@ namespace vasculab {
 namespace {
 
 constexpr float kInfF = std::numeric_limits<float>::infinity();
+constexpr double kAirHu = -950.0;  // physical mode: at or below this, air (mu = 0)
 
 // a ray in the volume's continuous index space, shifted so that voxel i spans [i, i+1): q(t) =
 // q0 + t e with t in mm along the physical ray (e = M^-1 d for the unit physical direction d)
@@ -28,17 +29,24 @@ struct IndexRay {
   double e[3];
 };
 
-// the part [t0, t1] (mm) of a ray inside the box [0, n]^3 and not behind its start; false when empty
-bool clip(const IndexRay& r, const int64_t n[3], double t_end, double& t0, double& t1, bool& ends_inside) {
+// a box of voxels [lo, hi) per index axis
+struct VoxelBox {
+  int64_t lo[3], hi[3];
+};
+VoxelBox whole(const int64_t n[3]) { return VoxelBox{{0, 0, 0}, {n[0], n[1], n[2]}}; }
+
+// the part [t0, t1] (mm) of a ray inside the box [lo, hi) and not behind its start; false when empty
+bool clip(const IndexRay& r, const VoxelBox& box, double t_end, double& t0, double& t1, bool& ends_inside) {
   t0 = 0.0;
   t1 = std::numeric_limits<double>::infinity();
   for (int a = 0; a < 3; ++a) {
+    if (box.hi[a] <= box.lo[a]) return false;
     if (std::abs(r.e[a]) < 1e-300) {
-      if (r.q0[a] < 0.0 || r.q0[a] >= static_cast<double>(n[a])) return false;
+      if (r.q0[a] < static_cast<double>(box.lo[a]) || r.q0[a] >= static_cast<double>(box.hi[a])) return false;
       continue;
     }
     const double inv = 1.0 / r.e[a];
-    double ta = (0.0 - r.q0[a]) * inv, tb = (static_cast<double>(n[a]) - r.q0[a]) * inv;
+    double ta = (static_cast<double>(box.lo[a]) - r.q0[a]) * inv, tb = (static_cast<double>(box.hi[a]) - r.q0[a]) * inv;
     if (ta > tb) std::swap(ta, tb);
     t0 = std::max(t0, ta);
     t1 = std::min(t1, tb);
@@ -52,7 +60,7 @@ bool clip(const IndexRay& r, const int64_t n[3], double t_end, double& t0, doubl
 // traversal: every crossing of a voxel boundary ends a segment; t relative to t0, in float). A
 // branch-free slice-by-slice variant measured 3x slower: its load addresses wait on the crossings.
 template <bool kEndsInside>
-float traverse_exact_loop(const float* mu, const int64_t n[3], const IndexRay& r, double t0, double t1) {
+float traverse_exact_loop(const float* mu, const int64_t n[3], const VoxelBox& box, const IndexRay& r, double t0, double t1) {
   // the entry cell (found a little inside the ray's part in the box), the next boundary on each
   // axis, the cells left to enter
   const double tm = t0 + 0.5 * std::min(t1 - t0, 1e-3);
@@ -61,16 +69,16 @@ float traverse_exact_loop(const float* mu, const int64_t n[3], const IndexRay& r
   float tnext[3], tdelta[3];
   for (int a = 0; a < 3; ++a) {
     const double q = r.q0[a] + tm * r.e[a];
-    c[a] = std::clamp<int64_t>(static_cast<int64_t>(std::floor(q)), 0, n[a] - 1);
+    c[a] = std::clamp<int64_t>(static_cast<int64_t>(std::floor(q)), box.lo[a], box.hi[a] - 1);
     if (r.e[a] > 1e-300) {
       tnext[a] = static_cast<float>((static_cast<double>(c[a] + 1) - r.q0[a]) / r.e[a] - t0);
       tdelta[a] = static_cast<float>(1.0 / r.e[a]);
-      left[a] = n[a] - 1 - c[a];
+      left[a] = box.hi[a] - 1 - c[a];
       step_off[a] = stride[a];
     } else if (r.e[a] < -1e-300) {
       tnext[a] = static_cast<float>((static_cast<double>(c[a]) - r.q0[a]) / r.e[a] - t0);
       tdelta[a] = static_cast<float>(-1.0 / r.e[a]);
-      left[a] = c[a];
+      left[a] = c[a] - box.lo[a];
       step_off[a] = -stride[a];
     } else {
       tnext[a] = kInfF;
@@ -121,8 +129,8 @@ float traverse_exact_loop(const float* mu, const int64_t n[3], const IndexRay& r
 
 // the loop without the end test when the ray leaves the box before it ends (the usual case: the
 // detector is outside the volume)
-float traverse_exact(const float* mu, const int64_t n[3], const IndexRay& r, double t0, double t1, bool ends_inside) {
-  return ends_inside ? traverse_exact_loop<true>(mu, n, r, t0, t1) : traverse_exact_loop<false>(mu, n, r, t0, t1);
+float traverse_exact(const float* mu, const int64_t n[3], const VoxelBox& box, const IndexRay& r, double t0, double t1, bool ends_inside) {
+  return ends_inside ? traverse_exact_loop<true>(mu, n, box, r, t0, t1) : traverse_exact_loop<false>(mu, n, box, r, t0, t1);
 }
 
 // trilinear samples of mu where the ray crosses the centre plane of each slice of its dominant
@@ -187,7 +195,10 @@ void convert(const Image<T>& img, HuMode mode, std::vector<float>& out) {
 float mu_per_mm_from_hu(double hu, HuMode mode) {
   if (!std::isfinite(hu)) return 0.0f;
   if (mode == HuMode::kPlastimatch) return hu > -800.0 ? static_cast<float>(0.022 * (1.0 + hu / 1000.0)) : 0.0f;
-  if (hu <= 0.0) return static_cast<float>(std::max(0.0, kMuWater60keVPerMm * (1.0 + hu / 1000.0)));
+  // air (and the CT's noise about -1000 HU) below -950 HU is 0: its attenuation (0.1% of
+  // water's) is below the noise, and the body's box of non-zero voxels stays tight
+  if (hu <= kAirHu) return 0.0f;
+  if (hu <= 0.0) return static_cast<float>(kMuWater60keVPerMm * (1.0 + hu / 1000.0));
   return static_cast<float>(kMuWater60keVPerMm + hu * (kMuBone60keVPerMm - kMuWater60keVPerMm) / kBoneHu);
 }
 
@@ -208,6 +219,25 @@ AttenuationVolume make_attenuation_volume(const AnyImage& ct, HuMode mode) {
   v.geometry = geometry_of(ct);
   if (v.geometry.voxel_count() == 0) throw InputError("CT", "the volume is empty (no voxels)");
   std::visit([&](const auto& img) { convert(img, mode, v.mu_per_mm); }, ct);
+  // the box of non-zero voxels (air outside the body is 0 in both modes)
+  const int64_t nx = v.geometry.size[0], ny = v.geometry.size[1], nz = v.geometry.size[2];
+  int64_t lo[3] = {nx, ny, nz}, hi[3] = {0, 0, 0};
+  for (int64_t k = 0; k < nz; ++k)
+    for (int64_t j = 0; j < ny; ++j) {
+      const float* row = v.mu_per_mm.data() + static_cast<size_t>(nx * (j + ny * k));
+      int64_t i0 = 0, i1 = nx;
+      while (i0 < nx && row[i0] == 0.0f) ++i0;
+      if (i0 == nx) continue;
+      while (row[i1 - 1] == 0.0f) --i1;
+      lo[0] = std::min(lo[0], i0), hi[0] = std::max(hi[0], i1);
+      lo[1] = std::min(lo[1], j), hi[1] = std::max(hi[1], j + 1);
+      lo[2] = std::min(lo[2], k), hi[2] = std::max(hi[2], k + 1);
+    }
+  for (int a = 0; a < 3; ++a) {
+    v.nonzero_lo[a] = std::min(lo[a], hi[a]);
+    v.nonzero_hi[a] = hi[a];
+  }
+  v.has_nonzero_box = true;
   return v;
 }
 
@@ -228,6 +258,10 @@ void render_drr(const AttenuationVolume& volume, const ProjectionFrame& f, const
   const Vec3 e00 = minv * p00, eu = minv * pu, ev = minv * pv;
   const int64_t n[3] = {g.size[0], g.size[1], g.size[2]};
   const float* mu = volume.mu_per_mm.data();
+  const VoxelBox full = whole(n);
+  VoxelBox nonzero = full;
+  if (volume.has_nonzero_box)
+    for (int a = 0; a < 3; ++a) nonzero.lo[a] = volume.nonzero_lo[a], nonzero.hi[a] = volume.nonzero_hi[a];
   const auto& col = f.collimation_px;
   const bool exact = options.algorithm == DrrAlgorithm::kExact;
 
@@ -245,11 +279,13 @@ void render_drr(const AttenuationVolume& volume, const ProjectionFrame& f, const
       IndexRay r{{q0.x(), q0.y(), q0.z()}, {e.x(), e.y(), e.z()}};
       double t0, t1;
       bool inside;
-      if (!clip(r, n, len, t0, t1, inside)) {
+      // exact rays cross only the box of non-zero voxels (zero voxels add nothing); trilinear
+      // ones the whole volume (its samples interpolate across the box's edge)
+      if (!clip(r, exact ? nonzero : full, len, t0, t1, inside)) {
         row[u] = 0.0f;
         continue;
       }
-      row[u] = exact ? traverse_exact(mu, n, r, t0, t1, inside) : traverse_trilinear(mu, n, r, t0, t1);
+      row[u] = exact ? traverse_exact(mu, n, nonzero, r, t0, t1, inside) : traverse_trilinear(mu, n, r, t0, t1);
     }
   };
   // rows in blocks of 4, handed out in order to whichever thread is free
@@ -278,8 +314,9 @@ double line_integral_exact(const AttenuationVolume& volume, const Vec3& p_from_m
   IndexRay r{{q0.x(), q0.y(), q0.z()}, {e.x(), e.y(), e.z()}};
   double t0, t1;
   bool inside;
-  if (!clip(r, n, len, t0, t1, inside)) return 0.0;
-  return traverse_exact(volume.mu_per_mm.data(), n, r, t0, t1, inside);
+  const VoxelBox full = whole(n);  // the reference: every voxel, zero or not
+  if (!clip(r, full, len, t0, t1, inside)) return 0.0;
+  return traverse_exact(volume.mu_per_mm.data(), n, full, r, t0, t1, inside);
 }
 
 namespace {

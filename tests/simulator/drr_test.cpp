@@ -393,3 +393,50 @@ TEST(DrrVsPlastimatch, VmtkAorta) {
 
 }  // namespace
 }  // namespace vasculab
+
+namespace vasculab {
+namespace {
+
+// air about a body: rays cross only the body's box, and give exactly the whole grid's integrals
+TEST(Drr, RaysThroughTheBodysBoxAloneGiveTheWholeGridsIntegrals) {
+  ImageGeometry g;
+  g.size = {{40, 36, 30}};
+  g.spacing_mm = Vec3(2.0, 2.0, 2.5);
+  g.origin_mm = Vec3(-40.0, -35.0, -37.0);
+  Image<int16_t> ct(g, -1000);
+  // a water ball of radius 20 mm with a bone core, off centre, in air with +-30 HU noise
+  uint32_t seed = 7;
+  for (int64_t k = 0; k < g.size[2]; ++k)
+    for (int64_t j = 0; j < g.size[1]; ++j)
+      for (int64_t i = 0; i < g.size[0]; ++i) {
+        const Vec3 p = g.index_to_physical(Vec3(i, j, k)) - Vec3(6.0, -4.0, 3.0);
+        seed = seed * 1664525u + 1013904223u;
+        const int noise = static_cast<int>(seed >> 26) - 32;  // -32..31
+        ct.at(i, j, k) = static_cast<int16_t>(p.norm() < 8.0 ? 1200 : p.norm() < 20.0 ? noise : -1000 + std::min(noise, 40));
+      }
+  const AttenuationVolume vol = make_attenuation_volume(AnyImage(ct), HuMode::kPhysical);
+  ASSERT_TRUE(vol.has_nonzero_box);
+  for (int a = 0; a < 3; ++a) {
+    EXPECT_GT(vol.nonzero_lo[a], 0) << a;
+    EXPECT_LT(vol.nonzero_hi[a], g.size[a]) << a;
+  }
+  EXPECT_EQ(mu_per_mm_from_hu(-960.0, HuMode::kPhysical), 0.0f);
+  EXPECT_GT(mu_per_mm_from_hu(-940.0, HuMode::kPhysical), 0.0f);
+  for (const auto& [lao, cran] : std::vector<std::pair<double, double>>{{0, 0}, {35, 20}, {-80, -10}}) {
+    const ProjectionFrame f = resolve(small_pose(volume_centre_mm(g), lao, cran));
+    DrrImage img;
+    render_drr(vol, f, DrrOptions{}, img);
+    int hits = 0;
+    for (int v = 0; v < f.height; ++v)
+      for (int u = 0; u < f.width; ++u) {
+        const PixelRay r = pixel_ray(f, u, v);
+        const double want = line_integral_exact(vol, r.origin, r.p_pixel_mm);  // every voxel of the grid
+        EXPECT_NEAR(img.at(u, v), want, 1e-5 + 1e-5 * want) << lao << " " << cran << " " << u << "," << v;
+        hits += want > 0.1;
+      }
+    EXPECT_GT(hits, 50);
+  }
+}
+
+}  // namespace
+}  // namespace vasculab

@@ -8,13 +8,16 @@
 #include <string>
 #include <vector>
 
+#include <array>
+
 #include "vasculab/modeller/image.h"
 #include "vasculab/simulator/carm.h"
 
 namespace vasculab {
 
 /// HU to attenuation. Physical: a bilinear model at 60 keV (NIST XCOM water and ICRU-44 cortical
-/// bone; FLUORO.md). Plastimatch: exactly `plastimatch drr`'s, mu = 0.022 (1 + HU/1000) per mm for
+/// bone; FLUORO.md), air at or below -950 HU taken as 0 (its attenuation, 0.1% of water's, is
+/// below a CT's noise about -1000). Plastimatch: exactly `plastimatch drr`'s, mu = 0.022 (1 + HU/1000) per mm for
 /// HU > -800, else 0.
 enum class HuMode { kPhysical, kPlastimatch };
 
@@ -33,6 +36,11 @@ HuMode parse_hu_mode(const std::string& name);
 struct AttenuationVolume {
   ImageGeometry geometry;
   std::vector<float> mu_per_mm;
+  /// When has_nonzero_box: the box of voxels with mu != 0, index ranges [lo, hi) per axis (empty
+  /// when every voxel is 0), which exact rays alone traverse; set by make_attenuation_volume.
+  /// Otherwise (a volume filled by hand) rays traverse the whole grid.
+  bool has_nonzero_box = false;
+  std::array<int64_t, 3> nonzero_lo{{0, 0, 0}}, nonzero_hi{{0, 0, 0}};
 };
 /// Converts every voxel of `ct` (read as HU whatever its pixel type) with `mode`. Throws
 /// InputError("CT") for an empty image.

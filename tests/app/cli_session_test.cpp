@@ -175,3 +175,35 @@ TEST(CliFluoroDemo, ThePhantomSequenceHasItsFramesAndItsRoadmap) {
 
 }  // namespace
 }  // namespace vasculab
+
+namespace vasculab {
+namespace {
+
+// issue 11's real-data case: a scenario authored from VMTK's aorta CT with the vesselness recipe,
+// access at the aortic inlet and a target in the right iliac, validates and runs headless
+TEST(CliSession, AScenarioAuthoredFromTheVmtkAortaValidatesAndRunsHeadless) {
+  VASCULAB_REQUIRE_DATA("vmtk-aorta/aorta.mha");
+  const std::filesystem::path dir = test::scratch_dir();
+  const std::filesystem::path sc = dir / "aorta-iliac";
+  auto r = run_vasculab("scenario new --recipe cta-vesselness-fastmarch --image " + shell_quote((test::data_dir() / "vmtk-aorta" / "aorta.mha").string()) +
+                        " --access aortic_inlet=-219.5,-303,25.3 --target right_iliac=-230.6,-117.4,25.4 --instrument glidewire-035-angled:wire"
+                        " --id aorta-iliac -o " + shell_quote(sc.string()) + " --cache " + shell_quote(cache(dir)));
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  r = run_vasculab("scenario validate " + shell_quote(sc.string()) + " --cache " + shell_quote(cache(dir)));
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const std::filesystem::path push = dir / "push.json";
+  std::ofstream(push) << R"({"format": "vasculab-session-script", "format_version": 1, "steps": [
+    {"move": {"wire": {"speed_mm_per_s": 30}}, "fluoro": true, "until": {"any": [{"reached": "right_iliac"}, {"after_s": 8}]}, "timeout_s": 10}]})";
+  r = run_vasculab("run " + shell_quote(sc.string()) + " --headless --no-db --script " + shell_quote(push.string()) + " --frames " +
+                   shell_quote((dir / "frames").string()) + " --fps 2 --cache " + shell_quote(cache(dir)) + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_FALSE(j["script_failed"].get<bool>());
+  EXPECT_EQ(j["metrics"]["solver_failures"], 0);
+  EXPECT_GE(j["frames_written"].get<int>(), 3);
+  std::printf("aorta scenario: %s, right iliac %s at %.2f s\n", j["stopped_because"].get<std::string>().c_str(),
+              j["targets"][0]["reached"].get<bool>() ? "reached" : "not reached", j["time_s"].get<double>());
+}
+
+}  // namespace
+}  // namespace vasculab

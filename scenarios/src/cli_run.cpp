@@ -224,17 +224,7 @@ void register_run(CLI::App& app) {
       fo.view.carm.isocentre_mm = fluoro_isocentre(l.scenario);
       fluoro = std::make_unique<SessionFluoro>(l.model, ct, fo);
     }
-    // both observers see every step
-    struct Both final : SessionObserver {
-      SessionObserver* a = nullptr;
-      SessionObserver* b = nullptr;
-      void on_step(const SessionModel& m, const SessionControls& c, const SessionState& s) override {
-        if (a) a->on_step(m, c, s);
-        if (b) b->on_step(m, c, s);
-      }
-    } both;
-    both.a = recorder.get();
-    both.b = fluoro.get();
+    TeeObserver both(recorder.get(), fluoro.get());  // the journal and the frames see every step
     SessionRunOptions o;
     o.duration_s = a->duration_s;
     o.realtime = a->realtime;
@@ -427,16 +417,7 @@ void register_report(CLI::App& app) {
     } catch (const InputError&) {
       fluoro.reset();  // no CT: no fluoroscopy picture
     }
-    struct Both final : SessionObserver {
-      SessionObserver* a = nullptr;
-      SessionObserver* b = nullptr;
-      void on_step(const SessionModel& m, const SessionControls& c, const SessionState& s) override {
-        if (a) a->on_step(m, c, s);
-        if (b) b->on_step(m, c, s);
-      }
-    } both;
-    both.a = &forces;
-    both.b = fluoro.get();
+    TeeObserver both(&forces, fluoro.get());
     const ReplayResult r = replay_session(l.model, j, state, &both);
     std::vector<CriterionResult> criteria;
     std::vector<TargetResult> targets;

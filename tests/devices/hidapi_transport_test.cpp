@@ -93,28 +93,12 @@ A: bcdDevice=0100
 // outside umockdev it runs itself again under umockdev-run (skipping when umockdev is missing or
 // cannot preload); inside, it checks what hidapi makes of the emulated device
 TEST(HidapiTransport, UmockdevEnumeratesAnEmulatedDeviceAndNamesItWhenOpenFails) {
-  if (std::getenv("UMOCKDEV_DIR") == nullptr) {
-    if (std::system("command -v umockdev-run >/dev/null 2>&1") != 0) {
-      GTEST_SKIP() << "umockdev-run is not installed (Debian package umockdev)";
-    }
+  if (!test::inside_umockdev()) {
     const std::filesystem::path dir = test::scratch_dir();
     std::ofstream(dir / "hid.umockdev") << kUmockdevHid;
-    char self[4096] = {0};
-    ASSERT_GT(readlink("/proc/self/exe", self, sizeof(self) - 1), 0);
-    const std::filesystem::path log = dir / "umockdev.log";
-    const std::string command = "umockdev-run --device '" + (dir / "hid.umockdev").string() + "' -- '" +
-                                self + "' --gtest_filter=" +
-                                ::testing::UnitTest::GetInstance()->current_test_info()->test_suite_name() +
-                                "." + ::testing::UnitTest::GetInstance()->current_test_info()->name() +
-                                " > '" + log.string() + "' 2>&1";
-    const int rc = std::system(command.c_str());
-    std::stringstream text;
-    text << std::ifstream(log).rdbuf();
-    if (rc != 0 && (text.str().find("does not come first") != std::string::npos ||
-                    text.str().find("umockdev") == 0)) {
-      GTEST_SKIP() << "umockdev cannot preload here (a sanitizer build?): " << text.str();
-    }
-    EXPECT_EQ(rc, 0) << text.str();
+    const test::UmockdevRun run = test::run_self_under_umockdev("--device " + test::shell_quote((dir / "hid.umockdev").string()));
+    if (!run.ran) GTEST_SKIP() << run.why;
+    EXPECT_EQ(run.exit_code, 0) << run.log;
     return;
   }
   // inside umockdev: the emulated device, and no other
@@ -180,10 +164,7 @@ protocol::OutputReport stream_command() {
 // report that must match byte for byte, and more input reports. Outside umockdev the test runs
 // itself again under umockdev-run.
 TEST(HidapiTransport, UmockdevStreamsInputReportsAndTakesAnOutputReport) {
-  if (std::getenv("UMOCKDEV_DIR") == nullptr) {
-    if (std::system("command -v umockdev-run >/dev/null 2>&1") != 0) {
-      GTEST_SKIP() << "umockdev-run is not installed (Debian package umockdev)";
-    }
+  if (!test::inside_umockdev()) {
     const std::filesystem::path dir = test::scratch_dir();
     std::ofstream(dir / "hid.umockdev") << kUmockdevHid;
     // the report descriptor of kUmockdevHid, as HIDIOCGRDESCSIZE and HIDIOCGRDESC return it
@@ -211,21 +192,12 @@ TEST(HidapiTransport, UmockdevStreamsInputReportsAndTakesAnOutputReport) {
       }
     }
     script.close();
-    char self[4096] = {0};
-    ASSERT_GT(readlink("/proc/self/exe", self, sizeof(self) - 1), 0);
-    const std::filesystem::path log = dir / "umockdev.log";
-    const std::string command = "umockdev-run --device '" + (dir / "hid.umockdev").string() + "' --ioctl /dev/hidraw0='" +
-                                (dir / "hid.ioctl").string() + "' --script /dev/hidraw0='" + (dir / "hid.script").string() +
-                                "' -- '" + self + "' --gtest_filter=" +
-                                ::testing::UnitTest::GetInstance()->current_test_info()->test_suite_name() + "." +
-                                ::testing::UnitTest::GetInstance()->current_test_info()->name() + " > '" + log.string() + "' 2>&1";
-    const int rc = std::system(command.c_str());
-    std::stringstream text;
-    text << std::ifstream(log).rdbuf();
-    if (rc != 0 && (text.str().find("does not come first") != std::string::npos || text.str().find("umockdev") == 0)) {
-      GTEST_SKIP() << "umockdev cannot preload here (a sanitizer build?): " << text.str();
-    }
-    EXPECT_EQ(rc, 0) << text.str();
+    const test::UmockdevRun run = test::run_self_under_umockdev(
+        "--device " + test::shell_quote((dir / "hid.umockdev").string()) + " --ioctl " +
+        test::shell_quote("/dev/hidraw0=" + (dir / "hid.ioctl").string()) + " --script " +
+        test::shell_quote("/dev/hidraw0=" + (dir / "hid.script").string()));
+    if (!run.ran) GTEST_SKIP() << run.why;
+    EXPECT_EQ(run.exit_code, 0) << run.log;
     return;
   }
   HidapiTransport hid(DeviceSelector{0xdead, 0xbeef, "SN42"});

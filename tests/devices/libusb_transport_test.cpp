@@ -82,26 +82,12 @@ H: descriptors=1201000200000040ADDEEFBE00010102030109022900010100803209040000020
 // does not answer without a recorded exchange; nor is a streamed exchange emulated: umockdev
 // 0.17 replays one URB at a time, and the transport keeps several in flight.)
 TEST(LibusbTransport, UmockdevEnumeratesAnEmulatedDevice) {
-  if (std::getenv("UMOCKDEV_DIR") == nullptr) {
-    if (std::system("command -v umockdev-run >/dev/null 2>&1") != 0) {
-      GTEST_SKIP() << "umockdev-run is not installed (Debian package umockdev)";
-    }
+  if (!test::inside_umockdev()) {
     const std::filesystem::path dir = test::scratch_dir();
     std::ofstream(dir / "usb.umockdev") << kUmockdevUsb;
-    char self[4096] = {0};
-    ASSERT_GT(readlink("/proc/self/exe", self, sizeof(self) - 1), 0);
-    const std::filesystem::path log = dir / "umockdev.log";
-    const std::string command = "umockdev-run --device '" + (dir / "usb.umockdev").string() + "' -- '" + self +
-                                "' --gtest_filter=" + ::testing::UnitTest::GetInstance()->current_test_info()->test_suite_name() +
-                                "." + ::testing::UnitTest::GetInstance()->current_test_info()->name() + " > '" +
-                                log.string() + "' 2>&1";
-    const int rc = std::system(command.c_str());
-    std::stringstream text;
-    text << std::ifstream(log).rdbuf();
-    if (rc != 0 && (text.str().find("does not come first") != std::string::npos || text.str().find("umockdev") == 0)) {
-      GTEST_SKIP() << "umockdev cannot preload here (a sanitizer build?): " << text.str();
-    }
-    EXPECT_EQ(rc, 0) << text.str();
+    const test::UmockdevRun run = test::run_self_under_umockdev("--device " + test::shell_quote((dir / "usb.umockdev").string()));
+    if (!run.ran) GTEST_SKIP() << run.why;
+    EXPECT_EQ(run.exit_code, 0) << run.log;
     return;
   }
   const std::vector<DeviceInfo> devices = enumerate_usb(0xdead, 0xbeef);

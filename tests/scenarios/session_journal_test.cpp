@@ -61,6 +61,10 @@ const char* kScript = R"({"format": "vasculab-session-script", "format_version":
   {"move": {"wire": {"speed_mm_per_s": 40, "roll_speed_rad_per_s": 2}}, "fluoro": true, "until": {"after_s": 0.5}},
   {"inject": {"ml": 2, "ml_per_s": 4}, "move": {"wire": {"roll_speed_rad_per_s": -1}}, "until": {"after_s": 0.4}}]})";
 
+// runs the script for duration_s with a recorder on `path`, the end record's payload `summary`
+SessionState record(const SessionModel& m, const SessionScript& script, const std::filesystem::path& path, double duration_s,
+                    const std::string& summary);
+
 SessionJournalHeader header() {
   SessionJournalHeader h;
   h.scenario_dir = "/nowhere";
@@ -70,19 +74,23 @@ SessionJournalHeader header() {
   return h;
 }
 
+SessionState record(const SessionModel& m, const SessionScript& script, const std::filesystem::path& path, double duration_s,
+                    const std::string& summary) {
+  SessionState live = start_session(m, 2.0);
+  SessionRecorder rec(path, header());
+  SessionRunOptions o;
+  o.duration_s = duration_s;
+  o.stop_when_done = false;
+  run_script_session(m, script, o, live, &rec);
+  EXPECT_TRUE(rec.finish(live, summary)) << rec.error();
+  return live;
+}
+
 TEST(SessionJournal, ARecordedSessionReplaysBitForBit) {
   const SessionModel m = tube_model();
   const SessionScript script = parse_session_script(kScript, "s.json", script_names(m));
   const std::filesystem::path path = test::scratch_dir() / "session.vjl";
-  SessionState live = start_session(m, 2.0);
-  {
-    SessionRecorder rec(path, header());
-    SessionRunOptions o;
-    o.duration_s = 1.0;
-    o.stop_when_done = false;
-    run_script_session(m, script, o, live, &rec);
-    ASSERT_TRUE(rec.finish(live, R"({"done": true})")) << rec.error();
-  }
+  const SessionState live = record(m, script, path, 1.0, R"({"done": true})");
   EXPECT_EQ(live.steps, 1000);
   EXPECT_GT(live.metrics.fluoro_frames, 10);
   EXPECT_NEAR(live.metrics.contrast_ml, 2.0, 1e-9);
@@ -106,15 +114,7 @@ TEST(SessionJournal, ACutJournalReplaysToItsLastRecordAndAnAlteredInputIsCaught)
   const SessionModel m = tube_model();
   const SessionScript script = parse_session_script(kScript, "s.json", script_names(m));
   const std::filesystem::path path = test::scratch_dir() / "cut.vjl";
-  SessionState live = start_session(m, 2.0);
-  {
-    SessionRecorder rec(path, header());
-    SessionRunOptions o;
-    o.duration_s = 0.6;
-    o.stop_when_done = false;
-    run_script_session(m, script, o, live, &rec);
-    ASSERT_TRUE(rec.finish(live, "{}"));
-  }
+  record(m, script, path, 0.6, "{}");
   // cut in the middle of a record well before the end: a torn tail
   const auto size = std::filesystem::file_size(path);
   std::filesystem::resize_file(path, size * 2 / 3 + 7);

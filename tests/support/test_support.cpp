@@ -56,6 +56,36 @@ fs::path scratch_dir() {
   return dir;
 }
 
+bool inside_umockdev() { return std::getenv("UMOCKDEV_DIR") != nullptr; }
+
+UmockdevRun run_self_under_umockdev(const std::string& umockdev_args) {
+  UmockdevRun r;
+  if (std::system("command -v umockdev-run >/dev/null 2>&1") != 0) {
+    r.why = "umockdev-run is not installed (Debian package umockdev)";
+    return r;
+  }
+  char self[4096] = {0};
+  if (readlink("/proc/self/exe", self, sizeof(self) - 1) <= 0) {
+    r.why = "cannot find this test program (/proc/self/exe)";
+    return r;
+  }
+  const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+  const fs::path log = scratch_root().root / (std::string(info->test_suite_name()) + "." + info->name() + ".umockdev.log");
+  const std::string command = "umockdev-run " + umockdev_args + " -- " + shell_quote(self) + " --gtest_filter=" + info->test_suite_name() +
+                              "." + info->name() + " > " + shell_quote(log.string()) + " 2>&1";
+  const int rc = std::system(command.c_str());
+  std::stringstream text;
+  text << std::ifstream(log).rdbuf();
+  r.log = text.str();
+  if (rc != 0 && (r.log.find("does not come first") != std::string::npos || r.log.find("umockdev") == 0)) {
+    r.why = "umockdev cannot preload here (a sanitizer build?): " + r.log;
+    return r;
+  }
+  r.ran = true;
+  r.exit_code = rc;
+  return r;
+}
+
 std::string shell_quote(const std::string& s) {
   std::string q = "'";
   for (char c : s) q += (c == '\'') ? std::string("'\\''") : std::string(1, c);

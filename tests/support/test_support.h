@@ -39,6 +39,21 @@ std::filesystem::path vasculab_binary();
 /// The source tree (for files shipped in it, such as scenarios/recipes/).
 std::filesystem::path source_dir();
 
+/// True in a test program that umockdev-run started (UMOCKDEV_DIR is set).
+bool inside_umockdev();
+
+/// What running the current test again under umockdev-run gave.
+struct UmockdevRun {
+  bool ran = false;   ///< false: umockdev-run is missing or cannot preload here (`why` says)
+  std::string why;
+  int exit_code = -1; ///< the inner test program's
+  std::string log;    ///< its output
+};
+/// Runs this test program again, filtered to the current test, under `umockdev-run ARGS --`
+/// (ARGS shell-quoted by the caller, e.g. "--device 'f.umockdev'"): the inner run checks what the
+/// drivers make of the emulated devices (inside_umockdev()), the outer one its exit code.
+UmockdevRun run_self_under_umockdev(const std::string& umockdev_args);
+
 /// Single-quotes `s` for /bin/sh.
 std::string shell_quote(const std::string& s);
 

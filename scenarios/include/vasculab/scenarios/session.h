@@ -183,6 +183,20 @@ class SessionObserver {
   virtual void on_step(const SessionModel& model, const SessionControls& controls, const SessionState& state) = 0;
 };
 
+/// Hands every step to two observers (either may be null), in order.
+class TeeObserver final : public SessionObserver {
+ public:
+  TeeObserver(SessionObserver* first, SessionObserver* second) : a_(first), b_(second) {}
+  void on_step(const SessionModel& model, const SessionControls& controls, const SessionState& state) override {
+    if (a_) a_->on_step(model, controls, state);
+    if (b_) b_->on_step(model, controls, state);
+  }
+
+ private:
+  SessionObserver* a_;
+  SessionObserver* b_;
+};
+
 struct SessionRunOptions {
   double duration_s = 0.0;       ///< simulated seconds at most (0: the task's time limit)
   bool stop_when_done = true;    ///< end once the script has finished and every goal is reached (false: run the whole duration)

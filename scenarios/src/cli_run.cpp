@@ -190,6 +190,15 @@ void register_run(CLI::App& app) {
     if (!a->headless) throw InputError("--headless", "is required: the windowed view is not built yet; run with --headless");
     if (a->script.empty() == a->device.empty())
       throw InputError("--script", "give exactly one of --script FILE and --device SPEC");
+    // what would be refused after the run is refused before it
+    const bool id_ok = !a->trainee.empty() && a->trainee.size() <= 64 &&
+                       a->trainee.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789._-") == std::string::npos;
+    if (!id_ok) throw InputError("--trainee", "'" + a->trainee + "' is not a pseudonymous id; accepted: 1 to 64 of A-Z a-z 0-9 . _ -");
+    for (const auto& [option, path] : {std::pair<const char*, std::string>{"--metrics", a->metrics}, {"--record", a->record}}) {
+      const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+      if (!path.empty() && !parent.empty() && !std::filesystem::is_directory(parent))
+        throw InputError(option, "the folder of '" + path + "' does not exist");
+    }
     Loaded l = load_session(a->scenario, a->cache, a->json);
     // a script's names are checked before anything runs; a device is opened before the run too
     SessionScript script;

@@ -113,6 +113,13 @@ TEST(CliSession, BadInputIsRefusedByName) {
   auto r = run_vasculab("run " + shell_quote(scenario()) + " --script " + shell_quote(script()) + " --cache " + shell_quote(cache(dir)));
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--headless"), std::string::npos) << r.err;
+  // refused before the run, not after it
+  r = run_vasculab("run " + shell_quote(scenario()) + " --headless --script " + shell_quote(script()) + " --trainee 'Anna Smith'");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--trainee: 'Anna Smith' is not a pseudonymous id"), std::string::npos) << r.err;
+  r = run_vasculab("run " + shell_quote(scenario()) + " --headless --script " + shell_quote(script()) + " --metrics /nonexistent/m.json");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--metrics"), std::string::npos) << r.err;
   r = run_vasculab("run " + shell_quote(scenario()) + " --headless --cache " + shell_quote(cache(dir)));
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("exactly one of --script FILE and --device SPEC"), std::string::npos) << r.err;

@@ -4,6 +4,8 @@
 // series carrying patient identifiers: `info` names the tags (never the values) and the bundle
 // built from it holds none of the values.
 #include <gtest/gtest.h>
+
+#include <array>
 #include <unistd.h>
 
 #include <chrono>
@@ -92,15 +94,28 @@ TEST(CliScenario, TheRenalScenarioMatchesThePhantomsLandmarks) {
   const auto r = run_vasculab("scenario show " + q(source() / "scenarios" / "phantom-renal") + " --json");
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const json s = json::parse(r.out);
-  for (int a = 0; a < 3; ++a) {
-    EXPECT_NEAR(s["access"]["point_mm"][a].get<double>(), lm["right_femoral_access"][a].get<double>(), 1e-3);
-    EXPECT_NEAR(s["targets"][0]["point_mm"][a].get<double>(), lm["left_renal_target"][a].get<double>(), 1e-3);
-  }
+  auto at = [](const json& v) { return std::array<double, 3>{v[0].get<double>(), v[1].get<double>(), v[2].get<double>()}; };
+  auto dist = [](const std::array<double, 3>& p, const std::array<double, 3>& q) {
+    return std::sqrt((p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]));
+  };
+  // the sheath 8 mm up the right common iliac from its femoral end (along its centreline)
+  EXPECT_NEAR(dist(at(s["access"]["point_mm"]), at(lm["right_femoral_access"])), 8.0, 0.5);
+  // the catheter's goal 15 mm into the left renal artery from its ostium, towards the phantom's
+  // target; the wire's parking point the target itself
+  const std::array<double, 3> ostium = at(lm["left_renal_ostium"]), target = at(lm["left_renal_target"]);
+  const double len = dist(ostium, target);
+  std::array<double, 3> goal{};
+  for (int a = 0; a < 3; ++a) goal[a] = ostium[a] + 15.0 * (target[a] - ostium[a]) / len;
+  EXPECT_EQ(s["targets"][0]["name"], "left_renal");
+  EXPECT_LT(dist(at(s["targets"][0]["point_mm"]), goal), 1e-3);
+  EXPECT_EQ(s["targets"][1]["name"], "left_renal_distal");
+  EXPECT_LT(dist(at(s["targets"][1]["point_mm"]), target), 1e-3);
   EXPECT_EQ(s["patient"]["recipe"], "phantom");
-  EXPECT_EQ(s["instruments"][0]["id"], "glidewire-035-angled");
-  EXPECT_EQ(s["instruments"][0]["role"], "wire");
-  EXPECT_EQ(s["instruments"][0]["inside"], "catheter");
-  EXPECT_EQ(s["instruments"][1]["id"], "cobra-c2-5f");
+  EXPECT_EQ(s["instruments"][0]["id"], "cobra-c2-5f");
+  EXPECT_EQ(s["instruments"][0]["role"], "catheter");
+  EXPECT_EQ(s["instruments"][1]["id"], "glidewire-035-angled");
+  EXPECT_EQ(s["instruments"][1]["role"], "wire");
+  EXPECT_EQ(s["instruments"][1]["inside"], "catheter");
   EXPECT_EQ(s["task"]["goals"][0]["instrument"], "catheter");
   EXPECT_EQ(s["targets"][0]["radius_mm"], 5.0);
   // up the right iliac: the phantom's last two control points of it run (-48,-9,-118) -> (-51,-12,-141)

@@ -199,6 +199,7 @@ void register_probe(CLI::App& haptics) {
               {"overruns", ls.overruns},
               {"realtime", ls.realtime},
               {"realtime_note", ls.realtime_note},
+              {"memory_locked", ls.memory_locked},
               {"max_force_N", rs.max_force_N},
               {"device_timing", {{"readings", device->timing().readings},
                                  {"rate_hz", device->timing().rate_hz},

@@ -2,6 +2,7 @@
 #include "vasculab/haptics/loop.h"
 
 #include <pthread.h>
+#include <sys/mman.h>
 #include <sched.h>
 #include <time.h>
 
@@ -10,6 +11,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <mutex>
 #include <stdexcept>
 
 #include "vasculab/common/error.h"
@@ -39,11 +41,31 @@ HapticLoop::HapticLoop(LoopClock& clock, TickHandler& handler, const LoopOptions
   jitter_us_.resize(period_capacity);
 }
 
+namespace {
+std::mutex g_lock_mutex;  // guards g_lockers: loops holding the process's memory lock
+int g_lockers = 0;
+}  // namespace
+
 HapticLoop::~HapticLoop() { stop(); }
 
 void HapticLoop::start() {
   if (started_) throw std::logic_error("HapticLoop::start called twice");
   started_ = true;
+  // the process's pages locked in memory, so that no tick waits on a page fault (the usual
+  // real-time practice; on the 2-core VM the probe's longest period still varies from 1.4 to 7.6 ms
+  // between 10 s runs, locked or not: the delays come from outside the process)
+  if (options_.lock_memory) {
+    // process-wide: the first loop to start locks, the last to stop unlocks
+    std::lock_guard<std::mutex> lock(g_lock_mutex);
+    locked_ = g_lockers > 0 || mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
+    if (locked_) ++g_lockers;
+    if (!locked_)
+      stats_.memory_note = std::string("mlockall refused (") + std::strerror(errno) +
+                           "): page faults may delay ticks; grant CAP_IPC_LOCK or a memlock limit";
+  } else {
+    stats_.memory_note = "memory locking not asked for";
+  }
+  stats_.memory_locked = locked_;
   running_.store(true, std::memory_order_release);
   thread_ = std::thread([this] { run(); });
 }
@@ -51,6 +73,11 @@ void HapticLoop::start() {
 void HapticLoop::stop() {
   stop_.store(true, std::memory_order_release);
   join();
+  if (locked_) {
+    std::lock_guard<std::mutex> lock(g_lock_mutex);
+    if (--g_lockers == 0) munlockall();  // the lock served the loops only
+    locked_ = false;
+  }
 }
 
 void HapticLoop::join() {
@@ -59,6 +86,7 @@ void HapticLoop::join() {
 
 void HapticLoop::run() {
   if (options_.realtime_priority) {
+
     sched_param sp{};
     sp.sched_priority = options_.priority;
     const int rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);

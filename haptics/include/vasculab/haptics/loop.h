@@ -42,6 +42,9 @@ struct LoopOptions {
   bool realtime_priority = true; ///< ask for SCHED_FIFO (granted only with the right to it)
   int priority = 80;             ///< SCHED_FIFO priority, 1..99
   int64_t max_ticks = -1;        ///< stop after this many ticks (-1: until stop())
+  /// lock the process's memory (mlockall, current and future pages) from start() to stop(), when
+  /// permitted, so that no tick waits on a page fault
+  bool lock_memory = true;
 };
 
 /// Timing of a run. Periods are the times between successive tick starts.
@@ -55,6 +58,8 @@ struct LoopStats {
   double jitter_us_p99 = 0;       ///< |start - deadline|, 99th percentile
   bool realtime = false;          ///< SCHED_FIFO was granted
   std::string realtime_note;      ///< why not, when it was asked for and refused
+  bool memory_locked = false;     ///< mlockall was granted
+  std::string memory_note;        ///< why not
 };
 
 /// Runs `handler` every options.period_us on its own thread between start() and stop(). The
@@ -89,6 +94,7 @@ class HapticLoop {
   std::atomic<bool> stop_{false}, running_{false};
   std::atomic<int64_t> ticks_{0};
   bool started_ = false;
+  bool locked_ = false;  // mlockall held (released by stop)
   std::vector<float> periods_us_, jitter_us_;
   size_t kept_ = 0;
   LoopStats stats_;

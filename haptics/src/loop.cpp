@@ -42,6 +42,17 @@ HapticLoop::HapticLoop(LoopClock& clock, TickHandler& handler, const LoopOptions
 }
 
 namespace {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr bool kSanitized = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+constexpr bool kSanitized = true;
+#else
+constexpr bool kSanitized = false;
+#endif
+#else
+constexpr bool kSanitized = false;
+#endif
 std::mutex g_lock_mutex;  // guards g_lockers: loops holding the process's memory lock
 int g_lockers = 0;
 }  // namespace
@@ -54,7 +65,9 @@ void HapticLoop::start() {
   // the process's pages locked in memory, so that no tick waits on a page fault (the usual
   // real-time practice; on the 2-core VM the probe's longest period still varies from 1.4 to 7.6 ms
   // between 10 s runs, locked or not: the delays come from outside the process)
-  if (options_.lock_memory) {
+  if (options_.lock_memory && kSanitized) {
+    stats_.memory_note = "memory locking off under a sanitizer (its shadow memory would be locked too)";
+  } else if (options_.lock_memory) {
     // process-wide: the first loop to start locks, the last to stop unlocks
     std::lock_guard<std::mutex> lock(g_lock_mutex);
     locked_ = g_lockers > 0 || mlockall(MCL_CURRENT | MCL_FUTURE) == 0;

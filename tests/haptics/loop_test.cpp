@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include <atomic>
 #include <mutex>
 #include <stdexcept>
@@ -190,6 +192,49 @@ TEST(LatestValue, AReaderNeverSeesATornValueAndEndsOnTheLastOne) {
   ASSERT_TRUE(box.read(p));
   EXPECT_EQ(p.a, kWrites);
   EXPECT_EQ(box.published(), static_cast<uint64_t>(kWrites));
+}
+
+}  // namespace
+}  // namespace vasculab
+
+namespace vasculab {
+namespace {
+
+// VmLck of /proc/self/status, kB (-1 when unreadable)
+long locked_kb() {
+  std::ifstream f("/proc/self/status");
+  std::string line;
+  while (std::getline(f, line))
+    if (line.rfind("VmLck:", 0) == 0) return std::stol(line.substr(6));
+  return -1;
+}
+
+TEST(HapticLoop, MemoryIsLockedWhileTheLoopRunsOrTheRefusalIsSaid) {
+  SteadyClock clock;
+  Thrower never;
+  LoopOptions o;
+  o.max_ticks = 50;
+  HapticLoop loop(clock, never, o);
+  loop.start();
+  const long during = locked_kb();
+  loop.join();
+  const LoopStats s = loop.stats();
+  if (s.memory_locked) {
+    EXPECT_GT(during, 0);
+  } else {
+    EXPECT_TRUE(s.memory_note.find("mlockall refused") != std::string::npos || s.memory_note.find("sanitizer") != std::string::npos)
+        << s.memory_note;
+  }
+  loop.stop();
+  EXPECT_EQ(locked_kb(), 0);  // released with the loop
+  LoopOptions no;
+  no.lock_memory = false;
+  no.max_ticks = 1;
+  HapticLoop plain(clock, never, no);
+  plain.start();
+  plain.join();
+  EXPECT_FALSE(plain.stats().memory_locked);
+  EXPECT_EQ(plain.stats().memory_note, "memory locking not asked for");
 }
 
 }  // namespace

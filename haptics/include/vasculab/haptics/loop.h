@@ -43,7 +43,7 @@ struct LoopOptions {
   int priority = 80;             ///< SCHED_FIFO priority, 1..99
   int64_t max_ticks = -1;        ///< stop after this many ticks (-1: until stop())
   /// lock the process's memory (mlockall, current and future pages) from start() to stop(), when
-  /// permitted, so that no tick waits on a page fault
+  /// permitted (and not under a sanitizer), so that no tick waits on a page fault
   bool lock_memory = true;
 };
 

@@ -115,6 +115,7 @@ Json metrics_json(const SessionModel& m, const SessionState& s) {
   return {{"procedure_time_s", mt.procedure_time_s},
           {"fluoro_time_s", mt.fluoro_time_s},
           {"fluoro_frames", mt.fluoro_frames},
+          {"dose_units", mt.dose_units},
           {"contrast_ml", mt.contrast_ml},
           {"instrument_exchanges", mt.instrument_exchanges},
           {"carm_changes", mt.carm_changes},

@@ -395,9 +395,12 @@ void advance_session(const SessionModel& m, SessionState& s) {
   s.pulse_this_step = false;
   if (s.fluoro_on) {
     mt.fluoro_time_s += dt;
-    if (s.time_s >= s.next_pulse_s - 1e-9) {
+    // the step covers [t - dt, t): a pulse at p falls in it when p < t (the one at exactly t
+    // belongs to the next step), so a pedal held for 1 s gives 15 pulses at 15/s
+    if (s.next_pulse_s < s.time_s - 1e-9) {
       s.pulse_this_step = true;
       ++mt.fluoro_frames;
+      mt.dose_units += m.dose_per_pulse;
       s.next_pulse_s += 1.0 / m.pulse_rate_hz;
     }
   }

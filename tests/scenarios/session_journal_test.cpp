@@ -92,7 +92,9 @@ TEST(SessionJournal, ARecordedSessionReplaysBitForBit) {
   const std::filesystem::path path = test::scratch_dir() / "session.vjl";
   const SessionState live = record(m, script, path, 1.0, R"({"done": true})");
   EXPECT_EQ(live.steps, 1000);
-  EXPECT_GT(live.metrics.fluoro_frames, 10);
+  // pedal down from the first step for 1 s at 15 pulses/s: 15 pulses, each 2/3 of a dose unit
+  EXPECT_EQ(live.metrics.fluoro_frames, 15);
+  EXPECT_NEAR(live.metrics.dose_units, 15 * 2.0 / 3.0, 1e-12);
   EXPECT_NEAR(live.metrics.contrast_ml, 2.0, 1e-9);
   const JournalReadResult j = read_journal(path);
   ASSERT_TRUE(j.clean()) << j.message;

@@ -40,6 +40,10 @@ struct SessionModel {
   std::vector<int> goal_target, goal_rod;      ///< per goal: the target's index in scenario.targets, the rod (-1: the deepest tip)
   Centreline centreline;                        ///< the vessel's (or the one given): axis and branches
   double pulse_rate_hz = 15.0;                 ///< fluoroscopy pulses per second
+  /// quanta per pixel of a pulse over those of fluoro_modes.h's dose unit (30,000: one full-field
+  /// reference frame); each pulse adds this to SessionMetrics::dose_units (the frames' default
+  /// 20,000 quanta: 2/3)
+  double dose_per_pulse = 20000.0 / 30000.0;
   double wall_force_bin_N = 0.001;             ///< histogram bin of the wall-force distribution
   int wall_force_bins = 20000;                 ///< 0 .. 20 N
 };
@@ -76,6 +80,7 @@ struct SessionMetrics {
   double procedure_time_s = 0.0;         ///< until every goal was reached (or the end)
   double fluoro_time_s = 0.0;
   int64_t fluoro_frames = 0;
+  double dose_units = 0.0;               ///< relative dose: pulses x SessionModel::dose_per_pulse
   double contrast_ml = 0.0;
   int instrument_exchanges = 0;          ///< changes of the active instrument
   int carm_changes = 0;

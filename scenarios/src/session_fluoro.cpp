@@ -8,12 +8,9 @@
 namespace vasculab {
 
 SessionFluoro::SessionFluoro(const SessionModel& m, const AnyImage& ct, const SessionFluoroOptions& options) : o_(options) {
-  FluoroViewOptions vo = o_.view;
-  if (!vo.contrast.root_mm) {
-    // blood enters at the widest end of the centreline (the aortic inlet of the phantoms)
-    vo.contrast.root_mm.reset();
-  }
-  view_ = std::make_unique<FluoroView>(ct, session_centreline(m), vo);
+  // blood enters where o_.view.contrast.root_mm says, else at the centreline's widest end (the
+  // phantoms' aortic inlet)
+  view_ = std::make_unique<FluoroView>(ct, session_centreline(m), o_.view);
   for (const InstrumentSpec& s : m.specs) looks_.push_back(instrument_xray_of(s));
   paths_.resize(m.specs.size());
   // contrast leaves from the first instrument with a lumen (a catheter), else the first one

@@ -78,6 +78,7 @@ void FluoroView::step_contrast(bool injecting, const Vector3d& tip_mm, double ra
   ContrastInputs in;
   in.injecting = injecting;
   in.tip_mm = tip_mm;
+  // without an injection the rate and volume are unused; they are kept valid (> 0) all the same
   in.rate_ml_per_s = injecting ? rate_ml_per_s : 1.0;
   in.volume_ml = injecting ? volume_ml : 1.0;
   vasculab::step_contrast(contrast_, in, contrast_state_, dt_s);

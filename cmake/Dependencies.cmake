@@ -16,6 +16,7 @@ find_package(CLI11 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(glfw3 3.3 REQUIRED)
 find_package(X11 REQUIRED)  # the keyboard-device tests type keys through Xlib and XTest
+find_package(OpenGL REQUIRED)  # the session's window (a textured quad)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 find_package(ZLIB REQUIRED)     # crc32 of the session journal

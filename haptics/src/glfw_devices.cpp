@@ -237,6 +237,13 @@ class GamepadDevice final : public ManualDevice {
 
 }  // namespace
 
+GlfwUser::GlfwUser(const std::string& who) {
+  const std::string why = glfw_acquire();
+  if (!why.empty()) throw RuntimeError(who + ": " + why);
+}
+
+GlfwUser::~GlfwUser() { glfw_release(); }
+
 std::unique_ptr<HapticDevice> make_keyboard_device(const ManualMapping& mapping) {
   check_manual_mapping(mapping, "keyboard");
   return std::make_unique<KeyboardDevice>(mapping);

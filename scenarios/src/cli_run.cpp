@@ -21,6 +21,7 @@
 #include "vasculab/haptics/builtin_devices.h"
 #include "vasculab/scenarios/session_device.h"
 #include "vasculab/scenarios/session_fluoro.h"
+#include "vasculab/scenarios/session_window.h"
 #include "vasculab/modeller/png_io.h"
 #include "vasculab/modeller/snapshot.h"
 #include "vasculab/scenarios/results.h"
@@ -169,8 +170,10 @@ void register_run(CLI::App& app) {
   CLI::App* sub = app.add_subcommand("run", "Run a session of a scenario: the instruments at 1 kHz in the patient's vessel, driven by a script "
                                             "(--script) or a device (--device), scored, recorded (--record) and stored in the results database.");
   sub->add_option("scenario", a->scenario, "the scenario folder")->required();
-  sub->add_flag("--headless", a->headless, "run without a window (required: the windowed view is not built yet)");
-  sub->add_flag("--realtime", a->realtime, "pace the session to the wall clock (default: as fast as possible)");
+  sub->add_flag("--headless", a->headless,
+                "run without a window (default: a window shows the live fluoroscopy, and the session runs in real time; closing it ends "
+                "the session)");
+  sub->add_flag("--realtime", a->realtime, "pace a headless session to the wall clock (default: as fast as possible)");
   sub->add_option("--script", a->script, "an engineers' timeline of actions (vasculab-session-script, scenarios/SCRIPT.md)");
   sub->add_option("--device", a->device,
                   "drive the instruments from a device (see `vasculab devices`), in real time: channel c moves instrument c, pedal 0 is "
@@ -188,7 +191,6 @@ void register_run(CLI::App& app) {
   sub->add_option("--cache", a->cache, "the build cache for the scenario's bundle");
   sub->add_flag("--json", a->json, "print a JSON summary");
   sub->callback([a] {
-    if (!a->headless) throw InputError("--headless", "is required: the windowed view is not built yet; run with --headless");
     if (a->script.empty() == a->device.empty())
       throw InputError("--script", "give exactly one of --script FILE and --device SPEC");
     // what would be refused after the run is refused before it
@@ -223,7 +225,7 @@ void register_run(CLI::App& app) {
       recorder = std::make_unique<SessionRecorder>(a->record, h);
     }
     std::unique_ptr<SessionFluoro> fluoro;
-    if (!a->frames.empty()) {
+    if (!a->frames.empty() || !a->headless) {
       SessionFluoroOptions fo;
       fo.frames_dir = a->frames;
       fo.fps = a->fps;
@@ -234,10 +236,20 @@ void register_run(CLI::App& app) {
       fo.view.carm.isocentre_mm = fluoro_isocentre(l.scenario);
       fluoro = std::make_unique<SessionFluoro>(l.model, ct, fo);
     }
-    TeeObserver both(recorder.get(), fluoro.get());  // the journal and the frames see every step
+    // the window (unless headless) shows the live fluoroscopy: it needs a display
+    std::unique_ptr<SessionWindow> window;
+    if (!a->headless) {
+      try {
+        window = std::make_unique<SessionWindow>(*fluoro, l.scenario.title.empty() ? l.scenario.id : l.scenario.title, 512);
+      } catch (const RuntimeError& e) {
+        throw RuntimeError(std::string("run: no window can be opened here (") + e.what() + "); run with --headless for a session without one");
+      }
+    }
+    TeeObserver journal_and_frames(recorder.get(), fluoro.get());
+    TeeObserver both(&journal_and_frames, window.get());  // the journal, the frames and the window see every step
     SessionRunOptions o;
     o.duration_s = a->duration_s;
-    o.realtime = a->realtime;
+    o.realtime = a->realtime || window;  // a person watches in real time
     const std::string started_at = utc_now_iso8601();
     SessionRunResult res;
     Json device_json;
@@ -271,6 +283,7 @@ void register_run(CLI::App& app) {
     summary["realtime_factor"] = res.wall_s > 0 ? state.time_s / res.wall_s : 0.0;
     summary["journal"] = a->record.empty() ? Json(nullptr) : Json(a->record);
     summary["frames_written"] = fluoro ? fluoro->frames_written() : 0;
+    summary["window_frames_shown"] = window ? window->frames_shown() : 0;
     if (device) summary["device"] = device_json;
     if (recorder && !recorder->finish(state, summary.dump()))
       throw RuntimeError("run: the journal failed: " + recorder->error());

@@ -554,6 +554,10 @@ SessionRunResult run_script_session(const SessionModel& m, const SessionScript& 
     script_controls(ss, actions, controls);
     session_step(m, controls, s);
     if (observer) observer->on_step(m, controls, s);
+    if (observer && observer->wants_stop()) {
+      res.stopped_because = "window closed";
+      break;
+    }
     if (o.realtime) std::this_thread::sleep_until(t0 + std::chrono::duration<double>(static_cast<double>(s.steps) * dt));
   }
   res.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -69,6 +69,10 @@ DeviceSessionResult run_device_session(const SessionModel& m, HapticDevice& devi
     }
     session_step(m, c, s);
     if (observer) observer->on_step(m, c, s);
+    if (observer && observer->wants_stop()) {
+      res.stopped_because = "window closed";
+      break;
+    }
     // the instruments' proximal reactions, felt at the hand (force > 0 pushes towards depth)
     LocalForceModel f;
     f.published_us = clock.now_us();

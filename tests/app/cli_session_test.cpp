@@ -11,10 +11,13 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 #include <thread>
 
 #include "test_support.h"
+#include "vasculab/common/error.h"
+#include "vasculab/common/private_display.h"
 
 namespace vasculab {
 namespace {
@@ -110,9 +113,15 @@ TEST(CliSession, ARunKilledWithSigkillReplaysUpToItsLastRecord) {
 
 TEST(CliSession, BadInputIsRefusedByName) {
   const std::filesystem::path dir = test::scratch_dir();
-  auto r = run_vasculab("run " + shell_quote(scenario()) + " --script " + shell_quote(script()) + " --cache " + shell_quote(cache(dir)));
-  EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.err.find("--headless"), std::string::npos) << r.err;
+  // without --headless a window opens: with no display the run says what to do
+  const char* had = std::getenv("DISPLAY");
+  const std::string saved = had ? had : "";
+  unsetenv("DISPLAY");
+  auto r = run_vasculab("run " + shell_quote(scenario()) + " --script " + shell_quote(script()) + " --no-db --cache " + shell_quote(cache(dir)));
+  if (had) setenv("DISPLAY", saved.c_str(), 1);
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("no window can be opened here"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("run with --headless"), std::string::npos) << r.err;
   // refused before the run, not after it
   r = run_vasculab("run " + shell_quote(scenario()) + " --headless --script " + shell_quote(script()) + " --trainee 'Anna Smith'");
   EXPECT_EQ(r.exit_code, 2);
@@ -210,6 +219,40 @@ TEST(CliSession, AScenarioAuthoredFromTheVmtkAortaValidatesAndRunsHeadless) {
   EXPECT_GE(j["frames_written"].get<int>(), 3);
   std::printf("aorta scenario: %s, right iliac %s at %.2f s\n", j["stopped_because"].get<std::string>().c_str(),
               j["targets"][0]["reached"].get<bool>() ? "reached" : "not reached", j["time_s"].get<double>());
+}
+
+}  // namespace
+}  // namespace vasculab
+
+namespace vasculab {
+namespace {
+
+// without --headless the session runs in real time in a window showing its fluoroscopy (here on a
+// private Xvfb)
+TEST(CliSession, AWindowedRunShowsTheLiveFluoroscopy) {
+  const std::filesystem::path dir = test::scratch_dir();
+  const char* had = std::getenv("DISPLAY");
+  const std::string saved = had ? had : "";
+  unsetenv("DISPLAY");
+  test::CommandResult r;
+  {
+    std::optional<PrivateDisplay> x;
+    try {
+      x.emplace("window test");
+    } catch (const RuntimeError& e) {
+      if (had) setenv("DISPLAY", saved.c_str(), 1);
+      GTEST_SKIP() << e.what();
+    }
+    r = run_vasculab("run " + shell_quote(scenario()) + " --script " + shell_quote(script()) + " --duration 1.5 --no-db --cache " +
+                     shell_quote(cache(dir)) + " --json");
+  }
+  if (had) setenv("DISPLAY", saved.c_str(), 1);
+  ASSERT_EQ(r.exit_code, 0) << r.err << r.out;
+  const auto j = nlohmann::json::parse(r.out);
+  EXPECT_EQ(j["stopped_because"], "duration");
+  EXPECT_GT(j["wall_s"].get<double>(), 1.4);  // real time for a person watching
+  // 15 pulses a second with the pedal down from the start: about 22 frames shown
+  EXPECT_GE(j["window_frames_shown"].get<int>(), 15);
 }
 
 }  // namespace

@@ -25,6 +25,17 @@ std::unique_ptr<HapticDevice> make_keyboard_device(const ManualMapping& mapping 
 /// when GLFW cannot start or there is no such gamepad (naming the joysticks it does see).
 std::unique_ptr<HapticDevice> make_gamepad_device(int index, const ManualMapping& mapping = {});
 
+/// Holds GLFW initialised for its lifetime, shared with the keyboard and gamepad devices (GLFW is
+/// one library-wide state: the last holder to go terminates it). Main thread only. Throws
+/// RuntimeError, its message starting with `who`, when GLFW cannot start (no X display).
+class GlfwUser {
+ public:
+  explicit GlfwUser(const std::string& who);
+  ~GlfwUser();
+  GlfwUser(const GlfwUser&) = delete;
+  GlfwUser& operator=(const GlfwUser&) = delete;
+};
+
 /// A connected gamepad, for `vasculab devices`.
 struct GamepadInfo {
   int index = 0;      ///< N in gamepad:N

@@ -186,6 +186,8 @@ class SessionObserver {
   virtual ~SessionObserver() = default;
   /// After every step, with the controls that drove it.
   virtual void on_step(const SessionModel& model, const SessionControls& controls, const SessionState& state) = 0;
+  /// True when the session should end now (a window closed by its user).
+  virtual bool wants_stop() const { return false; }
 };
 
 /// Hands every step to two observers (either may be null), in order.
@@ -196,6 +198,7 @@ class TeeObserver final : public SessionObserver {
     if (a_) a_->on_step(model, controls, state);
     if (b_) b_->on_step(model, controls, state);
   }
+  bool wants_stop() const override { return (a_ && a_->wants_stop()) || (b_ && b_->wants_stop()); }
 
  private:
   SessionObserver* a_;
@@ -211,7 +214,7 @@ struct SessionRunOptions {
 struct SessionRunResult {
   bool script_failed = false;
   std::string failure;           ///< why the script failed
-  std::string stopped_because;   ///< "script done", "duration", "time limit"
+  std::string stopped_because;   ///< "script done", "duration", "time limit", "window closed"
   double wall_s = 0.0;           ///< wall-clock time of the run
 };
 

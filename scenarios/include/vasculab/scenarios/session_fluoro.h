@@ -26,6 +26,8 @@ class SessionFluoro final : public SessionObserver {
   SessionFluoro(const SessionModel& model, const AnyImage& ct, const SessionFluoroOptions& options);
   void on_step(const SessionModel& model, const SessionControls& controls, const SessionState& state) override;
   int64_t frames_written() const { return written_; }
+  /// Frames rendered so far (whether written or not).
+  int64_t frames_rendered() const { return rendered_; }
   /// The last rendered frame and the one of greatest contrast opacity (for reports); empty before any.
   const std::vector<uint8_t>& last_frame() const { return last_; }
   const std::vector<uint8_t>& peak_contrast_frame() const { return peak_; }

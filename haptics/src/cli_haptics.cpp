@@ -196,6 +196,8 @@ void register_probe(CLI::App& haptics) {
               {"period_us_p99", ls.period_us_p99},
               {"period_us_max", ls.period_us_max},
               {"jitter_us_p99", ls.jitter_us_p99},
+              {"wake_late_us_max", ls.wake_late_us_max},
+              {"tick_us_max", ls.tick_us_max},
               {"overruns", ls.overruns},
               {"realtime", ls.realtime},
               {"realtime_note", ls.realtime_note},

@@ -63,8 +63,8 @@ void HapticLoop::start() {
   if (started_) throw std::logic_error("HapticLoop::start called twice");
   started_ = true;
   // the process's pages locked in memory, so that no tick waits on a page fault (the usual
-  // real-time practice; on the 2-core VM the probe's longest period still varies from 1.4 to 7.6 ms
-  // between 10 s runs, locked or not: the delays come from outside the process)
+  // real-time practice; on the 2-core VM the probe's longest period still varies from 1.3 to 7.6 ms
+  // between 10 s runs, locked or not: late wake-ups, as cyclictest's own, SAFETY.md "The loop's timing")
   if (options_.lock_memory && kSanitized) {
     stats_.memory_note = "memory locking off under a sanitizer (its shadow memory would be locked too)";
   } else if (options_.lock_memory) {
@@ -127,6 +127,7 @@ void HapticLoop::run() {
       }
       stats_.period_us_max = std::max(stats_.period_us_max, static_cast<double>(period));
     }
+    stats_.wake_late_us_max = std::max(stats_.wake_late_us_max, static_cast<double>(start - deadline));
     last_start = start;
     try {
       handler_.tick(k, start);
@@ -141,6 +142,7 @@ void HapticLoop::run() {
     // back: the loop never drifts behind the grid
     ++k;
     const int64_t now = clock_.now_us();
+    stats_.tick_us_max = std::max(stats_.tick_us_max, static_cast<double>(now - start));
     if (now > t0 + k * T) {
       ++stats_.overruns;
       const int64_t behind = (now - (t0 + k * T)) / T + 1;

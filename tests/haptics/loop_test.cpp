@@ -92,6 +92,44 @@ TEST(HapticLoop, ASlowTickIsAnOverrunAndTheNextStartsBackOnTheGrid) {
   EXPECT_DOUBLE_EQ(s.period_us_max, 3000.0);  // the slow tick's start to the next grid point ahead
 }
 
+// wakes `late_us` past the asked time on its `which`-th sleep, on time otherwise
+class LateClock final : public LoopClock {
+ public:
+  LateClock(int which, int64_t late_us) : which_(which), late_(late_us) {}
+  int64_t now_us() override { return t_; }
+  void sleep_until_us(int64_t t) override {
+    if (t > t_) t_ = t;
+    if (++sleeps_ == which_) t_ += late_;
+  }
+  int64_t t_ = 1000000;
+  int which_, sleeps_ = 0;
+  int64_t late_;
+};
+
+class Worker final : public TickHandler {
+ public:
+  Worker(LateClock& c, int64_t k, int64_t work_us) : clock_(c), k_(k), work_(work_us) {}
+  void tick(int64_t k, int64_t) override {
+    if (k == k_) clock_.t_ += work_;
+  }
+  LateClock& clock_;
+  int64_t k_, work_;
+};
+
+TEST(HapticLoop, ALongPeriodIsSplitIntoLateWakeUpAndTickWork) {
+  // the 20th sleep wakes 700 us late, tick 40 works 300 us: each part reported on its own
+  LateClock clock(20, 700);
+  Worker w(clock, 40, 300);
+  HapticLoop loop(clock, w, ticks(100));
+  loop.start();
+  loop.join();
+  const LoopStats s = loop.stats();
+  EXPECT_DOUBLE_EQ(s.wake_late_us_max, 700.0);
+  EXPECT_DOUBLE_EQ(s.tick_us_max, 300.0);
+  EXPECT_DOUBLE_EQ(s.period_us_max, 1700.0);  // the late tick's start from the one before it
+  EXPECT_EQ(s.overruns, 0);
+}
+
 class Thrower final : public TickHandler {
  public:
   void tick(int64_t k, int64_t) override {

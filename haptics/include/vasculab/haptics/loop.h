@@ -56,6 +56,10 @@ struct LoopStats {
   double rate_hz = 0;             ///< ticks over the run's duration
   double period_us_p50 = 0, period_us_p99 = 0, period_us_max = 0;
   double jitter_us_p99 = 0;       ///< |start - deadline|, 99th percentile
+  /// the two parts of a long period: the largest lateness of a tick's start past its deadline (the
+  /// thread woke late: the machine's scheduling, what cyclictest measures) and the longest
+  /// handler run (the loop's own work), both µs
+  double wake_late_us_max = 0, tick_us_max = 0;
   bool realtime = false;          ///< SCHED_FIFO was granted
   std::string realtime_note;      ///< why not, when it was asked for and refused
   bool memory_locked = false;     ///< mlockall was granted

@@ -9,7 +9,7 @@ CMAKE_FLAGS ?=
 DEB_PACKAGES := build-essential cmake ccache pkg-config xvfb xauth \
   libvtk9-dev libinsighttoolkit5-dev libgdcm-dev libcgal-dev libtet1.5-dev libeigen3-dev \
   libhidapi-dev libusb-1.0-0-dev libglfw3-dev libgtest-dev libgmock-dev libbenchmark-dev \
-  nlohmann-json3-dev libcli11-dev zlib1g-dev libsqlite3-dev clang umockdev libx11-dev libxtst6 libgl-dev plastimatch
+  nlohmann-json3-dev libcli11-dev zlib1g-dev libsqlite3-dev clang umockdev libumockdev-dev libx11-dev libxtst6 libgl-dev plastimatch
 
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 

@@ -23,6 +23,9 @@ find_package(ZLIB REQUIRED)     # crc32 of the session journal
 find_package(SQLite3 REQUIRED)  # the results database
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBUSB REQUIRED IMPORTED_TARGET libusb-1.0)
+# optional, tests only: libumockdev's C API (hot-unplug and usbdevfs emulation); the tests that
+# need it skip, saying so, when it is absent
+pkg_check_modules(UMOCKDEV QUIET IMPORTED_TARGET umockdev-1.0)
 
 # TetGen 1.5 ships no CMake or pkg-config file on Debian: find it by hand.
 find_path(TETGEN_INCLUDE_DIR tetgen.h REQUIRED)

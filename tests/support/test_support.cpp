@@ -58,10 +58,18 @@ fs::path scratch_dir() {
 
 bool inside_umockdev() { return std::getenv("UMOCKDEV_DIR") != nullptr; }
 
-UmockdevRun run_self_under_umockdev(const std::string& umockdev_args) {
+bool inside_umockdev_wrapper() {
+  const char* preload = std::getenv("LD_PRELOAD");
+  return preload != nullptr && std::string(preload).find("libumockdev-preload") != std::string::npos;
+}
+
+namespace {
+// runs this test program, filtered to the current test, after `launcher` (e.g. "umockdev-run
+// ARGS --"), which must be the installed program `tool`
+UmockdevRun run_self_after(const std::string& tool, const std::string& launcher) {
   UmockdevRun r;
-  if (std::system("command -v umockdev-run >/dev/null 2>&1") != 0) {
-    r.why = "umockdev-run is not installed (Debian package umockdev)";
+  if (std::system(("command -v " + tool + " >/dev/null 2>&1").c_str()) != 0) {
+    r.why = tool + " is not installed (Debian package umockdev)";
     return r;
   }
   char self[4096] = {0};
@@ -71,7 +79,7 @@ UmockdevRun run_self_under_umockdev(const std::string& umockdev_args) {
   }
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   const fs::path log = scratch_root().root / (std::string(info->test_suite_name()) + "." + info->name() + ".umockdev.log");
-  const std::string command = "umockdev-run " + umockdev_args + " -- " + shell_quote(self) + " --gtest_filter=" + info->test_suite_name() +
+  const std::string command = launcher + " " + shell_quote(self) + " --gtest_filter=" + info->test_suite_name() +
                               "." + info->name() + " > " + shell_quote(log.string()) + " 2>&1";
   const int rc = std::system(command.c_str());
   std::stringstream text;
@@ -85,6 +93,13 @@ UmockdevRun run_self_under_umockdev(const std::string& umockdev_args) {
   r.exit_code = rc;
   return r;
 }
+}  // namespace
+
+UmockdevRun run_self_under_umockdev(const std::string& umockdev_args) {
+  return run_self_after("umockdev-run", "umockdev-run " + umockdev_args + " --");
+}
+
+UmockdevRun run_self_under_umockdev_wrapper() { return run_self_after("umockdev-wrapper", "umockdev-wrapper"); }
 
 std::string shell_quote(const std::string& s) {
   std::string q = "'";

@@ -54,6 +54,14 @@ struct UmockdevRun {
 /// drivers make of the emulated devices (inside_umockdev()), the outer one its exit code.
 UmockdevRun run_self_under_umockdev(const std::string& umockdev_args);
 
+/// True in a test program that umockdev-wrapper started (libumockdev-preload in LD_PRELOAD):
+/// the test builds its own testbed with libumockdev's API.
+bool inside_umockdev_wrapper();
+
+/// Runs this test program again, filtered to the current test, under `umockdev-wrapper` (for
+/// tests that drive libumockdev's API: hot-unplug, emulated usbdevfs); same fields as above.
+UmockdevRun run_self_under_umockdev_wrapper();
+
 /// Single-quotes `s` for /bin/sh.
 std::string shell_quote(const std::string& s);
 

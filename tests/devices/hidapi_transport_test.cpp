@@ -12,6 +12,14 @@
 #include "test_support.h"
 #include "vasculab/devices/protocol.h"
 
+#ifdef VASCULAB_HAVE_UMOCKDEV
+#include <fcntl.h>
+#include <umockdev.h>
+
+#include <chrono>
+#include <thread>
+#endif
+
 namespace vasculab {
 namespace {
 
@@ -236,6 +244,99 @@ TEST(HidapiTransport, UmockdevStreamsInputReportsAndTakesAnOutputReport) {
   size_t n = 0;
   EXPECT_EQ(hid.read(buf, sizeof buf, n, 50), TransportStatus::kTimeout);
   hid.close();
+}
+
+#ifdef VASCULAB_HAVE_UMOCKDEV
+// hot-unplug of the emulated hidraw device, as the kernel shows it: the node's open file hangs up
+// (hidraw_poll answers POLLHUP | POLLERR once the device is gone), a "remove" uevent, and the
+// device's sysfs entries and node deleted. umockdev 0.17 backs the scripted node with a pty whose
+// master (umockdev_testbed_get_dev_fd) the test hangs up; umockdev_testbed_remove_device alone
+// leaves an open node readable (a pending read then just times out), and a script cannot end the
+// stream ('Q' stops replaying, the node stays open).
+void unplug_hidraw(UMockdevTestbed* testbed) {
+  const int master = umockdev_testbed_get_dev_fd(testbed, "/dev/hidraw0");
+  ASSERT_GE(master, 0);
+  // the master replaced by /dev/null: the pty hangs up, and the testbed's own close at its end
+  // still closes a descriptor it owns
+  const int null = open("/dev/null", O_RDWR | O_CLOEXEC);
+  ASSERT_GE(null, 0);
+  ASSERT_EQ(dup2(null, master), master);
+  ::close(null);
+  umockdev_testbed_uevent(testbed, "/sys/devices/pci0000:00/0000:00:14.0/usb1/1-1/1-1:1.0/0003:DEAD:BEEF.0001/hidraw/hidraw0", "remove");
+  umockdev_testbed_remove_device(testbed, "/sys/devices/pci0000:00/0000:00:14.0/usb1/1-1");
+}
+#endif
+
+// the real hidapi driver loses the scripted device, while a read waits and between reads: the read
+// ends with kDisconnected well before its timeout, so do the next read and a write, and opening
+// again fails cleanly (the device is no longer listed)
+TEST(HidapiTransport, UmockdevUnplugSaysDisconnectedAndALaterOpenFails) {
+  VASCULAB_RUN_UNDER_UMOCKDEV_WRAPPER();
+#ifdef VASCULAB_HAVE_UMOCKDEV
+  const std::filesystem::path dir = test::scratch_dir();
+  const std::string desc = "0600FF0901A101150026FF0075089540090181020940910200C0";
+  char size_hex[16];
+  std::snprintf(size_hex, sizeof size_hex, "%02X000000", static_cast<unsigned>(desc.size() / 2));
+  std::ofstream(dir / "hid.ioctl") << "@DEV /dev/hidraw0\n"
+                                   << "HIDIOCGRDESCSIZE 0 " << size_hex << "\n"
+                                   << "HIDIOCGRDESC 0 " << size_hex << desc << "\n"
+                                   << "HIDIOCGRAWINFO 0 03000000ADDEEFBE\n";
+  uint8_t zero[protocol::kOutputReportSize];
+  ASSERT_EQ(protocol::encode_output(protocol::OutputReport{}, zero), protocol::DecodeStatus::kOk);
+  {
+    std::ofstream script(dir / "hid.script", std::ios::binary);
+    script << "w 0 " << umockdev_block(zero, sizeof zero) << "\n";
+    uint8_t buf[protocol::kInputReportSize];
+    for (int i = 0; i < 3; ++i) {
+      ASSERT_EQ(protocol::encode_input(stream_report(i), buf), protocol::DecodeStatus::kOk);
+      script << "r 0 " << umockdev_block(buf, sizeof buf) << "\n";
+    }
+  }
+  for (const bool read_pending : {true, false}) {
+    SCOPED_TRACE(read_pending ? "unplug while a read waits" : "unplug between reads");
+    UMockdevTestbed* testbed = umockdev_testbed_new();
+    GError* error = nullptr;
+    ASSERT_TRUE(umockdev_testbed_add_from_string(testbed, kUmockdevHid, &error)) << error->message;
+    ASSERT_TRUE(umockdev_testbed_load_ioctl(testbed, "/dev/hidraw0", (dir / "hid.ioctl").c_str(), &error)) << error->message;
+    ASSERT_TRUE(umockdev_testbed_load_script(testbed, "/dev/hidraw0", (dir / "hid.script").c_str(), &error)) << error->message;
+    HidapiTransport hid(DeviceSelector{0xdead, 0xbeef, "SN42"});
+    ASSERT_EQ(hid.open(), TransportStatus::kOk) << hid.last_error();
+    EXPECT_EQ(hid.write(zero, sizeof zero), TransportStatus::kOk) << hid.last_error();
+    uint8_t buf[64];
+    size_t n = 0;
+    for (int i = 0; i < 3; ++i) {
+      ASSERT_EQ(hid.read(buf, protocol::kInputReportSize, n, 2000), TransportStatus::kOk) << "report " << i << ": " << hid.last_error();
+      uint8_t expected[protocol::kInputReportSize];
+      protocol::encode_input(stream_report(i), expected);
+      EXPECT_EQ(std::vector<uint8_t>(buf, buf + n), std::vector<uint8_t>(expected, expected + sizeof expected)) << "report " << i;
+    }
+    std::thread unplug;
+    if (read_pending) {
+      unplug = std::thread([testbed]() {
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+        unplug_hidraw(testbed);
+      });
+    } else {
+      unplug_hidraw(testbed);
+    }
+    const auto start = std::chrono::steady_clock::now();
+    const TransportStatus status = hid.read(buf, protocol::kInputReportSize, n, 10000);
+    const double waited_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (unplug.joinable()) unplug.join();
+    EXPECT_EQ(status, TransportStatus::kDisconnected) << hid.last_error();
+    EXPECT_EQ(n, 0u);
+    EXPECT_LT(waited_s, 5.0);
+    EXPECT_NE(hid.last_error().find("disconnected"), std::string::npos) << hid.last_error();
+    EXPECT_EQ(hid.read(buf, sizeof buf, n, 0), TransportStatus::kDisconnected);
+    EXPECT_EQ(hid.write(zero, sizeof zero), TransportStatus::kDisconnected);
+    hid.close();
+    EXPECT_FALSE(hid.is_open());
+    EXPECT_TRUE(enumerate_hid(0xdead, 0xbeef).empty());
+    EXPECT_EQ(hid.open(), TransportStatus::kError);
+    EXPECT_NE(hid.last_error().find("no HID device"), std::string::npos) << hid.last_error();
+    g_object_unref(testbed);
+  }
+#endif
 }
 
 }  // namespace

@@ -115,25 +115,6 @@ TEST(LibusbTransport, UmockdevEnumeratesAnEmulatedDevice) {
 
 // --- usbdevfs emulated through libumockdev's API (run under umockdev-wrapper) ---
 
-// outside umockdev-wrapper: runs the current test again under it, checks its exit code and
-// returns (skipping, saying why, where libumockdev or umockdev-wrapper cannot run)
-#ifdef VASCULAB_HAVE_UMOCKDEV
-#define VASCULAB_RUN_UNDER_UMOCKDEV_WRAPPER()                                   \
-  do {                                                                          \
-    if (!test::inside_umockdev_wrapper()) {                                     \
-      const test::UmockdevRun run = test::run_self_under_umockdev_wrapper();    \
-      if (!run.ran) GTEST_SKIP() << run.why;                                    \
-      EXPECT_EQ(run.exit_code, 0) << run.log;                                   \
-      return;                                                                   \
-    }                                                                           \
-  } while (0)
-#else
-#define VASCULAB_RUN_UNDER_UMOCKDEV_WRAPPER()                                                    \
-  GTEST_SKIP() << "libumockdev's C API is absent (Debian package libumockdev-dev, pkg-config "   \
-                  "umockdev-1.0): the streamed exchange and hot-unplug of an emulated USB "      \
-                  "device are not tested"
-#endif
-
 protocol::InputReport usb_report(int i) {
   protocol::InputReport r;
   r.sequence = static_cast<uint16_t>(500 + i);

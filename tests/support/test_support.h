@@ -75,3 +75,23 @@ std::string shell_quote(const std::string& s);
       GTEST_SKIP() << "real test data '" << (rel)                                               \
                    << "' is absent (set VASCULAB_DATA or provide ../shared/data); skipping";    \
   } while (0)
+
+// outside umockdev-wrapper: runs the current test again under it, checks its exit code and
+// returns (skipping, saying why, where libumockdev or umockdev-wrapper cannot run). For tests built
+// with VASCULAB_HAVE_UMOCKDEV (libumockdev's API linked in); without it they skip.
+#ifdef VASCULAB_HAVE_UMOCKDEV
+#define VASCULAB_RUN_UNDER_UMOCKDEV_WRAPPER()                                                       \
+  do {                                                                                              \
+    if (!::vasculab::test::inside_umockdev_wrapper()) {                                             \
+      const ::vasculab::test::UmockdevRun run = ::vasculab::test::run_self_under_umockdev_wrapper();\
+      if (!run.ran) GTEST_SKIP() << run.why;                                                        \
+      EXPECT_EQ(run.exit_code, 0) << run.log;                                                       \
+      return;                                                                                       \
+    }                                                                                               \
+  } while (0)
+#else
+#define VASCULAB_RUN_UNDER_UMOCKDEV_WRAPPER()                                                       \
+  GTEST_SKIP() << "libumockdev's C API is absent (Debian package libumockdev-dev, pkg-config "      \
+                  "umockdev-1.0): this test of an emulated device (hot-unplug, usbdevfs) "          \
+                  "cannot run"
+#endif

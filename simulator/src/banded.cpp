@@ -3,7 +3,7 @@
 // contiguous memory. Bandwidths 7, 10 and 11 run a kernel unrolled at compile time that takes two
 // pivots per pass over pairs of doubles (in AVX2 encoding where the CPU has it); it does the same
 // operations, in the same order, as the generic loop, which handles every other bandwidth and the
-// last columns of those matrices. Bandwidths 12 to 32 (the coaxial pair's system) run a
+// last columns of those matrices. Bandwidths 12 to 48 (the coaxial pair's system, up to its default limit) run a
 // left-looking kernel per bandwidth, 4 rows per vector operation, again in the generic loop's
 // order. The solve sweeps are unrolled likewise.
 #include "vasculab/simulator/banded.h"
@@ -34,7 +34,7 @@ Pair both(double x) { return Pair{x, x}; }
 // entries per column: bandwidth + 1 rounded up to even, so that every column starts on a pair;
 // from kWideMin up, bandwidth + 4 rounded up to a multiple of 4: at least 3 zero entries below
 // each column, so that the wide kernels read whole groups of 4 past a column's end
-constexpr int kWideMin = 12, kWideMax = 32;  // bandwidths of the wide kernels
+constexpr int kWideMin = 12, kWideMax = 48;  // bandwidths of the wide kernels (48: the coaxial default limit)
 constexpr int stride_for(int bandwidth) { return bandwidth < kWideMin ? (bandwidth + 2) & ~1 : (bandwidth + 7) & ~3; }
 // columns of unscaled pivots the wide kernels keep (two windows of the bandwidth)
 constexpr int wide_work_for(int bandwidth) {
@@ -171,7 +171,7 @@ int factor_kernel(int path, double* band, double* inv_d, int n, double floor, in
 // columns 0 .. j1 - 1 (j1 <= BW) by scalar loops, their U into work slots 0 .. j1 - 1
 int wide_head(double* band, double* inv_d, double* work, int bw, int stride, int j1, double floor) {
   int raised = 0;
-  double acc[kWideMax + 1];
+  double acc[kWideMax + 1] = {};  // (zeroed: GCC cannot see that bw >= 0 fills acc[0])
   for (int j = 0; j < j1; ++j) {
     double* c = band + static_cast<size_t>(j) * stride;
     for (int e = 0; e <= bw; ++e) acc[e] = c[e];

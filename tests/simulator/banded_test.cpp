@@ -1,7 +1,7 @@
 // BandedLdlt (banded.cpp) against Eigen's dense LDL^T on random band matrices of many bandwidths,
 // resize to smaller sizes and back, the pivot floor on indefinite matrices built with known
 // negative pivots (the count and the raised matrix are known exactly), the compile-time kernels
-// (bandwidths 7, 10, 11 and 12..32) against the generic loop, a band narrowed by resize, and its
+// (bandwidths 7, 10, 11 and 12..48) against the generic loop, a band narrowed by resize, and its
 // refusals and broken invariants.
 #include <gtest/gtest.h>
 
@@ -19,7 +19,7 @@
 namespace vasculab {
 
 // reaches the generic loops and the portable kernel, which factorize() and solve() bypass for
-// bandwidths 7, 10, 11 and 12..32
+// bandwidths 7, 10, 11 and 12..48
 struct BandedLdltTester {
   // path 0: generic loop, 1: portable kernel, 2: AVX2 kernel where the CPU has it
   static int factorize(BandedLdlt& a, double ratio, int path) { return a.factorize_impl(ratio, path); }
@@ -108,9 +108,9 @@ TEST(BandedLdlt, SolvesLikeADenseFactorisation) {
 }
 
 TEST(BandedLdlt, SolvesWideBandsLikeADenseFactorisation) {
-  // the coaxial pair's bandwidths (left-looking kernels for 12..32, the generic loop beyond)
+  // the coaxial pair's bandwidths (left-looking kernels for 12..48, the generic loop beyond)
   std::mt19937 rng(19);
-  for (int bw : {12, 15, 22, 26, 32, 40}) {
+  for (int bw : {12, 15, 22, 26, 32, 40, 46, 48, 56}) {
     for (int n : {bw + 1, bw + 2, 2 * bw + 3, 61, 100, 257}) {
       BandedLdlt a(n, bw);
       ASSERT_EQ(a.bandwidth(), bw);
@@ -222,8 +222,8 @@ TEST(BandedLdlt, RaisesTheNegativePivotsOfAnIndefiniteMatrix) {
 
 TEST(BandedLdlt, KernelsMatchTheGenericLoop) {
   std::mt19937 rng(13);
-  // 7, 10, 11: the two-pivot kernels; 12..32 (15, 22, 26 here): the left-looking ones
-  for (int bw : {7, 10, 11, 12, 15, 22, 26, 32}) {
+  // 7, 10, 11: the two-pivot kernels; 12..48 (15, 22, 26, 38, 46, 48 here): the left-looking ones
+  for (int bw : {7, 10, 11, 12, 15, 22, 26, 32, 38, 46, 48}) {
     for (int n : {bw + 1, bw + 2, bw + 3, 2 * bw, 2 * bw + 1, 3 * bw + 5, 64, 65, 150}) {
       for (bool indefinite : {false, true}) {
         const std::string where = "bandwidth " + std::to_string(bw) + " n " + std::to_string(n);

@@ -4,7 +4,7 @@
 // banded). Storage and work are allocated once, by the constructor; factorize and solve allocate
 // nothing, so they may run inside the real-time step. Stored by columns; bandwidths 7, 10 (a rod's
 // Hessian) and 11 are factorised by kernels unrolled at compile time (in AVX2 where the CPU has it,
-// chosen at run time), 12 to 32 (the coaxial pair's system) by left-looking kernels unrolled for
+// chosen at run time), 12 to 48 (the coaxial pair's system) by left-looking kernels unrolled for
 // each of them (4 rows per vector operation, AVX2 likewise), any other by a generic loop.
 #include <cstddef>
 #include <utility>
@@ -76,14 +76,14 @@ class BandedLdlt {
 
  private:
   friend struct BandedLdltTester;  // the tests run the generic loops against the fixed-bandwidth kernels
-  // `path` for bandwidths 7, 10, 11 and 12..32: 0 the generic loop, 1 the compile-time kernel, 2
+  // `path` for bandwidths 7, 10, 11 and 12..48: 0 the generic loop, 1 the compile-time kernel, 2
   // that kernel in AVX2 where the CPU has it (factorize's choice). The kernels do the loop's
   // operations in its order (equal to rounding, bit for bit with gcc on x86-64, up to the sign of
   // zero); AVX2 equals portable exactly. The wide bands' solve sums its backward sweep in another
   // order (equal to rounding; its AVX2 and portable sweeps equal exactly)
   int factorize_impl(double min_pivot_ratio, int path);
   [[noreturn]] static void outside_band();  // add's broken invariant: aborts
-  void solve_impl(double* b, bool kernels) const;  // kernels: unrolled sweeps for 7, 10, 11 and 12..32
+  void solve_impl(double* b, bool kernels) const;  // kernels: unrolled sweeps for 7, 10, 11 and 12..48
   double& at(int i, int d) { return band_[static_cast<size_t>(i - d) * stride_ + d]; }  // (i, i - d)
   double at(int i, int d) const { return band_[static_cast<size_t>(i - d) * stride_ + d]; }
   int n_, bw_, cap_, bw_cap_, stride_;
@@ -91,7 +91,7 @@ class BandedLdlt {
   // (every column starts on a pair of doubles); after factorize: D(j), L(j + 1, j), ..., L(j + bw, j)
   std::vector<double> band_;
   std::vector<double> inv_d_;  // 1 / D
-  // bandwidths 12..32: the unscaled columns L D of the last pivots (two windows of the band),
+  // bandwidths 12..48: the unscaled columns L D of the last pivots (two windows of the band),
   // the left-looking kernels' scratch; empty below 12
   std::vector<double> work_;
   bool factored_ = false;

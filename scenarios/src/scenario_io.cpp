@@ -68,6 +68,44 @@ std::string value_text(const Json& v) {
 
 std::string backticked(const std::string& s) { return "`" + s + "`"; }
 
+// the document as nlohmann's dump(2) writes it, except that an array of numbers, strings and
+// literals stays on one line ("point_mm": [1.5, -2, 30]), so that an instructor reading or
+// editing scenario.json sees a point as one line, not five
+void pretty(const Json& j, int indent, std::string& out) {
+  const auto scalar = [](const Json& v) { return !v.is_object() && !v.is_array(); };
+  const std::string pad(static_cast<size_t>(indent + 2), ' ');
+  if (j.is_array()) {
+    if (j.empty() || std::all_of(j.begin(), j.end(), scalar)) {
+      out += '[';
+      for (size_t i = 0; i < j.size(); ++i) out += (i ? ", " : "") + j[i].dump();
+      out += ']';
+      return;
+    }
+    out += "[\n";
+    for (size_t i = 0; i < j.size(); ++i) {
+      out += pad;
+      pretty(j[i], indent + 2, out);
+      out += i + 1 < j.size() ? ",\n" : "\n";
+    }
+    out += std::string(static_cast<size_t>(indent), ' ') + ']';
+  } else if (j.is_object()) {
+    if (j.empty()) {
+      out += "{}";
+      return;
+    }
+    out += "{\n";
+    size_t i = 0;
+    for (auto it = j.begin(); it != j.end(); ++it, ++i) {
+      out += pad + Json(it.key()).dump() + ": ";
+      pretty(it.value(), indent + 2, out);
+      out += i + 1 < j.size() ? ",\n" : "\n";
+    }
+    out += std::string(static_cast<size_t>(indent), ' ') + '}';
+  } else {
+    out += j.dump();
+  }
+}
+
 // "; did you mean `x`?" when the closest candidate is plausibly a typo
 std::string did_you_mean(const std::string& given, const std::vector<std::string>& candidates) {
   size_t d = 0;
@@ -974,7 +1012,9 @@ std::string scenario_json(const Scenario& s) {
   j["scoring"] = {{"unsafe_force_N", s.scoring.unsafe_force_N},
                   {"perforation_force_N", s.scoring.perforation_force_N},
                   {"weights", weights}};
-  return j.dump(2) + "\n";
+  std::string out;
+  pretty(j, 0, out);
+  return out + "\n";
 }
 
 void write_scenario(const Scenario& scenario, const fs::path& dir) {

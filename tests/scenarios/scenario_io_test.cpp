@@ -499,6 +499,16 @@ TEST(ScenarioIo, WrittenAndReadBackIsTheSame) {
   write_scenario(a, dir);
   const Scenario b = load_scenario(dir, opts());
   EXPECT_EQ(scenario_json(a), scenario_json(b));
+  // the same document as nlohmann's own indented dump, with each point on one line
+  const std::string text = scenario_json(a);
+  EXPECT_EQ(Json::parse(text), Json::parse(Json::parse(text).dump(2)));
+  int points = 0;
+  for (size_t at = text.find("\"point_mm\": ["); at != std::string::npos; at = text.find("\"point_mm\": [", at + 1)) {
+    ++points;
+    EXPECT_LT(text.find(']', at), text.find('\n', at)) << text.substr(at, 80);
+  }
+  EXPECT_EQ(points, 1 + static_cast<int>(a.targets.size()));
+  EXPECT_NE(text.find("\n  \"instruments\": [\n    {\n"), std::string::npos) << text;  // objects still one key a line
   EXPECT_EQ(b.access.direction, a.access.direction);
   EXPECT_EQ(b.targets[1].point_mm, a.targets[1].point_mm);
   EXPECT_EQ(b.scoring.weights, a.scoring.weights);

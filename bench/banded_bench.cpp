@@ -1,7 +1,7 @@
 // The banded L D L^T a rod's Newton step solves: 512 nodes x (3 positions + 1 angle) = 2048
 // unknowns, bandwidth 10 (a rod's Hessian) or 11, assembled, factorised and solved once per
 // iteration; and the coaxial pair's system (both rods' unknowns interleaved), bandwidths about 15
-// to 26. BM_BandedLdltRowwise is the row-by-row factorisation BandedLdlt used before its
+// to 46. BM_BandedLdltRowwise is the row-by-row factorisation BandedLdlt used before its
 // column kernels, kept here so that every run measures the old code beside the new.
 #include <benchmark/benchmark.h>
 
@@ -113,6 +113,8 @@ void BM_BandedLdltSolve(benchmark::State& state) {
   }
 }
 // bandwidth 9 takes the generic loop (no compile-time kernel); 15, 22 and 26 the coaxial pair's
+// in the bench, 38 to 46 in the phantom-renal session (a fine cut over a coarse one); 49 is past
+// the kernels (12..48): the generic loop beside 46
 BENCHMARK(BM_BandedLdltFactorSolve)
     ->Args({2048, 10})
     ->Args({2048, 11})
@@ -120,6 +122,8 @@ BENCHMARK(BM_BandedLdltFactorSolve)
     ->Args({2048, 15})
     ->Args({2048, 22})
     ->Args({2048, 26})
+    ->Args({2048, 46})
+    ->Args({2048, 49})
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_BandedLdltSolve)->Args({2048, 10})->Args({2048, 15})->Args({2048, 22})->Args({2048, 26})->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_BandedLdltRowwise)

@@ -3,9 +3,9 @@
 // contiguous memory. Bandwidths 7, 10 and 11 run a kernel unrolled at compile time that takes two
 // pivots per pass over pairs of doubles (in AVX2 encoding where the CPU has it); it does the same
 // operations, in the same order, as the generic loop, which handles every other bandwidth and the
-// last columns of those matrices. Bandwidths 12 to 48 (the coaxial pair's system, up to its default limit) run a
-// left-looking kernel per bandwidth, 4 rows per vector operation, again in the generic loop's
-// order. The solve sweeps are unrolled likewise.
+// last columns of those matrices. Bandwidths 12 to 48 (the coaxial pair's system, up to its
+// default limit) run a left-looking kernel per bandwidth, 4 rows per vector operation, again in
+// the generic loop's order. The solve sweeps are unrolled likewise.
 #include "vasculab/simulator/banded.h"
 
 #include <algorithm>

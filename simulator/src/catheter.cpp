@@ -748,6 +748,14 @@ bool exact_wall(const VesselModel& vessel, const Vector3d& p, double reach_mm, d
   return true;
 }
 
+// the share of a tracked point's gap jump taken at once on top of ContactOptions::relinearise_mm:
+// a jump well above the wall's noise (a ridge, a crease) is real geometry and goes in within tens
+// of steps
+constexpr double kRelinearisedShare = 0.1;
+// ... while the normal turned by less than about 25 degrees since the last query (beyond that
+// the point has moved to another part of the wall: the old tangent plane says nothing there)
+constexpr double kRelinearisedCos = 0.9;
+
 // queries one point: tracked (active) when within the margin of the wall, otherwise free with
 // its clearance; an active point keeps its anchor. The SDF finds the points near the wall; for
 // them the gap is the distance to the surface mesh where the vessel has one and
@@ -767,6 +775,10 @@ void query_slot(const StepContext& cx, RodState& rs, int sl, const Eigen::Vector
   const double d = sdf + radius;
   const double give = cx.wall_give_mm;  // a deformable wall may have come this far into the lumen
   if (d + give > -cx.contact->margin_mm && gs.norm() > 1e-12) {
+    // a point tracked on the rigid wall since the last query: the gap its tangent plane gives here
+    const bool tracked = slot.active && slot.wall_triangle < 0;
+    const double planar_gap = slot.gap_mm - slot.normal.dot(p - slot.queried_at_mm);
+    const Vector3d last_normal = slot.normal;
     if (!slot.active) {
       slot = ContactSlot{};
       slot.active = true;
@@ -812,6 +824,12 @@ void query_slot(const StepContext& cx, RodState& rs, int sl, const Eigen::Vector
     if (cx.contact->exact_surface && d > -0.25 * cx.contact->margin_mm && cx.vessel->has_surface() &&
         exact_wall(*cx.vessel, p, reach, exact_mm, slot.surface_triangle))
       slot.gap_mm = exact_mm + radius;
+    // the wall's geometric noise enters a tracked point's gap gradually (ContactOptions::relinearise_mm)
+    if (tracked && cx.contact->relinearise_mm > 0.0 && slot.normal.dot(last_normal) > kRelinearisedCos) {
+      const double jump = slot.gap_mm - planar_gap;
+      const double allowed = cx.contact->relinearise_mm + kRelinearisedShare * std::abs(jump);
+      slot.gap_mm = planar_gap + std::clamp(jump, -allowed, allowed);
+    }
     slot.queried_at_mm = p;
   } else {
     slot = ContactSlot{};
@@ -994,6 +1012,19 @@ double next_lm_shift(double last, F&& factorises) {
   }
 }
 
+// the trust shift: true (with `shift`, N/mm, set for the next try) when the Newton step just
+// solved would be cut by the free points' clearance to under half (`alpha_limit`) and tries are
+// left. A soft mode — a floppy distal segment pivoting about a contact that is out of balance —
+// gets a Newton step of millimetres to centimetres, which the clearance cuts to a thousandth
+// of itself, and the step ends unconverged with its contact force unopposed; the shift
+// (the largest free force over trust_step_mm, then four times that, up to three tries) turns
+// the step towards the forces, so the contact is resolved where it is out of balance
+bool trust_shift(const SolverOptions& so, double residual, int attempt, double alpha_limit, double& shift) {
+  if (!(so.trust_step_mm > 0.0) || attempt >= 3 || alpha_limit >= 0.5) return false;
+  shift = attempt == 0 ? residual / so.trust_step_mm : 4.0 * shift;
+  return std::isfinite(shift) && shift > 0.0;
+}
+
 // the inertial prediction (backward Euler q_n + h v_n; BDF2 from the two previous states) and the
 // fixed unknowns, before a step's Newton loop
 void begin_solve(const InstrumentModel& model, const StepContext& cx, RodState& rs) {
@@ -1076,9 +1107,18 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
         return rs.factor.factorize(1e-10) == 0;
       });
     }
-    rs.dq.head(size) = -rs.grad.head(size);
-    rs.dq.segment(nfree, size - nfree).setZero();
-    rs.factor.solve(rs.dq.data());
+    // the Newton step; solved again with a trust shift while it would carry free points far past
+    // their clearance (trust_shift)
+    double shift = 0.0;
+    for (int attempt = 0;; ++attempt) {
+      rs.dq.head(size) = -rs.grad.head(size);
+      rs.dq.segment(nfree, size - nfree).setZero();
+      rs.factor.solve(rs.dq.data());
+      if (!full || !cx.walls || !trust_shift(so, residual, attempt, free_point_step_limit(rs), shift)) break;
+      rs.factor = rs.hessian;
+      for (int t = 0; t < nfree; ++t) rs.factor.add(t, t, rs.lm_shift * max_diag + shift);
+      if (rs.factor.factorize(1e-10) != 0) return false;
+    }
     double slope = rs.grad.head(nfree).dot(rs.dq.head(nfree));
     if (!(slope < 0.0)) {
       // no descent (a factorisation that raised pivots all the same): a scaled gradient step
@@ -1226,13 +1266,23 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
         return out.pair_hessian.factorize(1e-10) == 0;
       });
     }
-    for (int u = 0; u < fi; ++u) g[pair_index(in, u)] = -in.grad[u];
-    for (int u = 0; u < fo; ++u) g[pair_index(out, u)] = -out.grad[u];
-    out.pair_hessian.solve(g.data());
-    in.dq.head(si).setZero();
-    out.dq.head(so_).setZero();
-    for (int u = 0; u < fi; ++u) in.dq[u] = g[pair_index(in, u)];
-    for (int u = 0; u < fo; ++u) out.dq[u] = g[pair_index(out, u)];
+    double shift = 0.0;
+    for (int attempt = 0;; ++attempt) {
+      for (int u = 0; u < fi; ++u) g[pair_index(in, u)] = -in.grad[u];
+      for (int u = 0; u < fo; ++u) g[pair_index(out, u)] = -out.grad[u];
+      out.pair_hessian.solve(g.data());
+      in.dq.head(si).setZero();
+      out.dq.head(so_).setZero();
+      for (int u = 0; u < fi; ++u) in.dq[u] = g[pair_index(in, u)];
+      for (int u = 0; u < fo; ++u) out.dq[u] = g[pair_index(out, u)];
+      if (!full || !ci.walls ||
+          !trust_shift(so, residual, attempt, std::min(free_point_step_limit(in), free_point_step_limit(out)), shift))
+        break;
+      out.pair_hessian.resize(total, bw);
+      pair_coupling(cc, in, in.q, out, out.q, false, false, true);
+      copy_into_pair(in, out, out.lm_shift * max_diag + shift);
+      if (out.pair_hessian.factorize(1e-10) != 0) return false;
+    }
     double slope = in.grad.head(fi).dot(in.dq.head(fi)) + out.grad.head(fo).dot(out.dq.head(fo));
     if (!(slope < 0.0)) {
       const double scale = -1.0 / std::max(max_diag, 1e-12);
@@ -1452,7 +1502,12 @@ void validate_options(const ContactOptions& c, const SolverOptions& s) {
   if (!(c.coaxial_mu_kinetic >= 0.0 && c.coaxial_mu_static >= c.coaxial_mu_kinetic))
     throw InputError("contact", "coaxial_mu_static/coaxial_mu_kinetic: " + format_number(c.coaxial_mu_static) + "/" + format_number(c.coaxial_mu_kinetic) +
                                     ": accepted static >= kinetic >= 0");
-  if (!(c.margin_mm >= 0.0)) throw InputError("contact", "margin_mm: " + format_number(c.margin_mm) + " must be >= 0");
+  auto non_negative = [](double v, const char* subject, const char* field) {
+    if (!(v >= 0.0) || !std::isfinite(v)) throw InputError(subject, std::string(field) + ": " + format_number(v) + " must be >= 0");
+  };
+  non_negative(c.margin_mm, "contact", "margin_mm");
+  non_negative(c.relinearise_mm, "contact", "relinearise_mm");
+  non_negative(s.trust_step_mm, "solver", "trust_step_mm");
   for (int k = 0; k < 4; ++k)
     if (!(c.mu_kinetic[k] >= 0.0 && c.mu_static[k] >= c.mu_kinetic[k]))
       throw InputError("contact", "mu_static/mu_kinetic[" + std::to_string(k) + "]: " + format_number(c.mu_static[k]) + "/" +

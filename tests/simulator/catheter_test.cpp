@@ -1,6 +1,8 @@
 // catheter.cpp: insertion and removal at the sheath, roll sign, friction against a flat wall
 // (mu N exactly, stick below the static limit), energy in undamped free motion, determinism and
-// exact save/restore, and refusals. The verification scenes are in verify_physics_test.cpp.
+// exact save/restore, a soft tip pushed into a blind end (inside the lumen; the trust step),
+// exact-surface contact and a jump in the wall's gap, and refusals. The verification scenes are
+// in verify_physics_test.cpp.
 #include "vasculab/simulator/catheter.h"
 
 #include <gtest/gtest.h>
@@ -9,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <random>
+#include <vector>
 #include <cstring>
 
 #include "malloc_count.h"
@@ -286,7 +289,8 @@ VesselModel blind_tube() {
   return vessel_model_from_sdf(sdf);
 }
 
-TEST(Catheter, AStiffShaftWithA10000TimesSofterTipPushedIntoABlindEndStaysStableAndInside) {
+// a wire with a 20 mm tip 10,000 times softer than its shaft (EI 0.02 against 200 N mm^2)
+InstrumentSpec two_stiffness_wire() {
   const std::string json = R"({"format": "vasculab-instrument", "format_version": 1, "id": "two-stiffness",
     "name": "soft tip, stiff shaft", "kind": "guidewire", "total_length_mm": 400,
     "sections": [
@@ -295,7 +299,11 @@ TEST(Catheter, AStiffShaftWithA10000TimesSofterTipPushedIntoABlindEndStaysStable
       {"length_mm": 380, "ei_Nmm2": 200, "gj_Nmm2": 150, "mass_per_length_g_per_mm": 0.002, "internal_damping_s": 0,
        "fluid_drag_Ns_per_mm2": 1e-8, "outer_diameter_mm": 0.9, "inner_diameter_mm": 0, "radio_opaque": true, "coating": "none"}],
     "rest_shape": {"kind": "straight"}, "marker_bands": [], "axial": {"model": "inextensible"}, "source_notes": "test"})";
-  const InstrumentSpec spec = parse_instrument(json, "two-stiffness");
+  return parse_instrument(json, "two-stiffness");
+}
+
+TEST(Catheter, AStiffShaftWithA10000TimesSofterTipPushedIntoABlindEndStaysStableAndInside) {
+  const InstrumentSpec spec = two_stiffness_wire();
   const VesselModel tube = blind_tube();
   InstrumentModel m;
   Sheath sh;
@@ -323,6 +331,41 @@ TEST(Catheter, AStiffShaftWithA10000TimesSofterTipPushedIntoABlindEndStaysStable
   EXPECT_GT(largest_push, 0.05);
   EXPECT_GT(st.stats.max_wall_force_N, 0.0);
   EXPECT_LT((st.rods[0].tip_mm - Vector3d(60, 0, 0)).norm(), 60.0);
+}
+
+// the trust step (SolverOptions::trust_step_mm) in the blind end: the soft tip folds against the
+// end while the shaft buckles, a soft mode whose Newton step is millimetres long; cut by the
+// clearance of the points off the wall, such steps ended far out of balance. Re-solved with the
+// shift, the steps' residual (the largest free force: the wall force left unbalanced) has a
+// 95th percentile under a quarter of that without (measured: 51 N against 535 N at 50 mm/s)
+TEST(Catheter, TheTrustStepKeepsASoftModeFromLeavingStepsOutOfBalance) {
+  const InstrumentSpec spec = two_stiffness_wire();
+  const VesselModel tube = blind_tube();
+  auto residual_p95 = [&](double trust_step_mm) {
+    InstrumentModel m;
+    Sheath sh;
+    sh.point_mm = Vector3d(0, 0.3, 0);
+    sh.direction = Vector3d(1, -0.01, 0.005);
+    sh.bend_towards = Vector3d(0, 1, 0);
+    m.rods.push_back(make_rod_model(spec, sh, {}));
+    m.solver.trust_step_mm = trust_step_mm;
+    SimState st = init_state(m, {30.0});
+    Inputs in;
+    in.instruments.resize(1);
+    in.instruments[0].depth_mode = InstrumentInput::Mode::kVelocity;
+    in.instruments[0].depth_speed_mm_per_s = 50.0;
+    std::vector<double> residuals;
+    for (int s = 0; s < 1400; ++s) {
+      step(m, tube, in, st);
+      residuals.push_back(st.stats.residual_N);
+    }
+    EXPECT_EQ(st.stats.solver_failures, 0);
+    std::sort(residuals.begin(), residuals.end());
+    return residuals[residuals.size() * 95 / 100];
+  };
+  const double with = residual_p95(SolverOptions{}.trust_step_mm), without = residual_p95(0.0);
+  std::printf("blind end, residual p95: %.3g N with the trust step, %.3g N without\n", with, without);
+  EXPECT_LT(with, 0.25 * without);
 }
 
 // a closed box (x from -20 to 80, y from -6 to 6, z from z0 to 6), outward: 12 triangles
@@ -370,6 +413,52 @@ TEST(Catheter, ExactSurfaceContactRestsOnTheMeshNotTheImage) {
   EXPECT_NEAR(tip_z(with_mesh, true), -0.9 + 0.45, 2e-3);
   EXPECT_NEAR(tip_z(with_mesh, false), -1.0 + 0.45, 2e-3);
   EXPECT_NEAR(tip_z(image_only, true), -1.0 + 0.45, 2e-3);
+}
+
+// a tracked point's gap takes a jump of the wall's geometry gradually, then fully
+// (ContactOptions::relinearise_mm): a wire pressed on the mesh's floor at z = -1 by a dead load
+// at its tip rests one radius above it; the floor then stands 30 um higher (a second mesh, as a
+// sliding point meets the next facet). The first step lifts the tip by at most relinearise_mm
+// plus a tenth of the jump (4 um, against all 30 um at once with the option off), and within
+// 40 steps it rests one radius above the new floor
+TEST(Catheter, AJumpInTheWallsGapEntersGraduallyAndThenFully) {
+  const VesselModel image_only = test::floor_at_minus_one();
+  const VesselModel lower = vessel_model_from_sdf(image_only.lumen_sdf(), box_surface(-1.0));
+  const VesselModel higher = vessel_model_from_sdf(image_only.lumen_sdf(), box_surface(-0.97));
+  struct Lift {
+    double rest_z, first_step_mm, after_40_z;
+  };
+  auto lift = [&](double relinearise_mm) {
+    InstrumentModel m;
+    Sheath sh;
+    sh.direction = Vector3d(1, 0, 0);
+    sh.bend_towards = Vector3d(0, 1, 0);
+    m.rods.push_back(make_rod_model(uniform_instrument(200, 5, 4, 0.9, 2e-3, 1e-6), sh, {}));
+    m.contact.relinearise_mm = relinearise_mm;
+    m.solver.quasi_static = true;
+    SimState st = init_state(m, {30.0});
+    Inputs in;
+    in.instruments.resize(1);
+    in.instruments[0].depth_mm = 30.0;
+    in.instruments[0].tip_force_N = Vector3d(0, 0, -0.02);
+    for (int s = 0; s < 400; ++s) step(m, lower, in, st);
+    Lift out;
+    out.rest_z = st.rods[0].tip_mm.z();
+    step(m, higher, in, st);
+    out.first_step_mm = st.rods[0].tip_mm.z() - out.rest_z;
+    for (int s = 1; s < 40; ++s) step(m, higher, in, st);
+    out.after_40_z = st.rods[0].tip_mm.z();
+    EXPECT_EQ(st.stats.solver_failures, 0);
+    return out;
+  };
+  const double radius = 0.45, give = 2e-4;  // the penalty's give under 0.02 N is under 1e-4 mm
+  const Lift gradual = lift(ContactOptions{}.relinearise_mm), at_once = lift(0.0);
+  EXPECT_NEAR(gradual.rest_z, -1.0 + radius, give);
+  EXPECT_GT(gradual.first_step_mm, 0.5 * (0.001 + 0.1 * 0.03));
+  EXPECT_LT(gradual.first_step_mm, 0.001 + 0.1 * 0.03 + give);
+  EXPECT_NEAR(gradual.after_40_z, -0.97 + radius, give);
+  EXPECT_NEAR(at_once.first_step_mm, 0.03, give);
+  EXPECT_NEAR(at_once.after_40_z, -0.97 + radius, give);
 }
 
 // the later Newton iterations of a step reuse the elastic Hessian of its first iterate
@@ -478,6 +567,12 @@ TEST(Catheter, BadModelsAndStatesAreRefusedByName) {
   m.contact.mu_static[0] = 0.01;  // below kinetic
   EXPECT_NE(message([&] { init_state(m, {10.0}); }).find("mu_static"), std::string::npos);
   m.contact = ContactOptions{};
+  m.contact.relinearise_mm = -0.001;
+  EXPECT_NE(message([&] { init_state(m, {10.0}); }).find("relinearise_mm: -0.001 must be >= 0"), std::string::npos);
+  m.contact = ContactOptions{};
+  m.solver.trust_step_mm = std::nan("");
+  EXPECT_NE(message([&] { init_state(m, {10.0}); }).find("trust_step_mm"), std::string::npos);
+  m.solver = SolverOptions{};
   SimState st = init_state(m, {10.0});
   EXPECT_NE(message([&] { place_rod_along(m, st, 0, {Vector3d(5, 5, 5), Vector3d(5, 5, 50)}); }).find("sheath"), std::string::npos);
   EXPECT_NE(message([&] { place_rod_along(m, st, 0, {Vector3d::Zero(), Vector3d(0, 0, 3)}); }).find("long"), std::string::npos);

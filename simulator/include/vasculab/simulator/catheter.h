@@ -60,6 +60,13 @@ struct ContactOptions {
   /// image's smoothed gradient; false, or a vessel without a surface: both from the image
   /// (PHYSICS.md "Contact")
   bool exact_surface = true;
+  /// when a point tracked on the wall is queried again at a step's start, its gap moves from
+  /// what its last tangent plane gives there towards the new query's by at most this (mm) plus a
+  /// tenth of the difference, >= 0 (0: the new query as it is). The wall's geometric noise (the
+  /// signed-distance image's trilinear kinks, the surface mesh's facets) jumps a sliding point's
+  /// gap by 5-40 um from one query to the next, each um about 0.2 N at the default stiffness:
+  /// taken at once, it started steps several newtons out of balance (PHYSICS.md "Contact")
+  double relinearise_mm = 0.001;
   /// coaxial instruments: the spring holding each held point of the inner one (its nodes, and
   /// the midpoints of its edges on the outer's two distal edges) on the outer's axis (across the
   /// axis; its force is the normal force for their friction), > 0
@@ -95,6 +102,11 @@ struct SolverOptions {
   /// part: inertia, damping, contact and links stay exact) while the iteration before was a full
   /// step; a fresh one whenever the last step did not cut the residual a hundredfold
   bool reuse_elastic_hessian = true;
+  /// a Newton step that the clearance of the points away from the wall would cut to under half
+  /// is solved again with a diagonal shift (the largest free force over this length, N/mm; then
+  /// four times that, up to three tries), so a soft mode cannot take the whole step (mm, >= 0;
+  /// 0: off; PHYSICS.md "In a session")
+  double trust_step_mm = 0.1;
   /// coaxial instruments are solved together, as one banded system whose band follows from how
   /// their nodes interleave; when that band would exceed `coaxial_max_bandwidth` (very unequal
   /// element lengths) the step falls back to this many block Gauss-Seidel sweeps (each a Newton

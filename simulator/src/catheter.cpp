@@ -748,6 +748,8 @@ bool exact_wall(const VesselModel& vessel, const Vector3d& p, double reach_mm, d
   return true;
 }
 
+constexpr int kMaxAnticipated = 8;
+
 // the share of a tracked point's gap jump taken at once on top of ContactOptions::relinearise_mm:
 // a jump well above the wall's noise (a ridge, a crease) is real geometry and goes in within tens
 // of steps
@@ -1012,6 +1014,120 @@ double next_lm_shift(double last, F&& factorises) {
   }
 }
 
+// ---- contact anticipation (ContactOptions::anticipate_mm) -----------------------------------------
+
+// a point tracked off the wall that the Newton step just solved would carry into it: its rod, its
+// point, the wall's normal and its gap now (<= 0)
+struct Entering {
+  const RodState* rs;
+  PointRef p;
+  Vector3d normal;
+  double g0;
+};
+
+// adds rod rs's entering points within near_mm of the wall to `out` (from `count`, at most `cap`
+// in all: the nearest-first order of the slots is the rod's, tip first); false when some did not fit
+bool collect_entering(const RodState& rs, Entering* out, int& count, int cap, double near_mm) {
+  for (int sl = 0; sl < 2 * (rs.n - 2); ++sl) {
+    const ContactSlot& slot = rs.slots[sl];
+    if (!slot.active || slot.wall_triangle >= 0) continue;
+    const PointRef pr = point_of_slot(sl);
+    const double g0 = slot.gap_mm - slot.normal.dot(point_pos(rs.q, pr) - slot.queried_at_mm);
+    if (g0 > 0.0 || g0 < -near_mm || g0 - slot.normal.dot(point_pos(rs.dq, pr)) <= 0.0) continue;
+    if (count >= cap) return false;
+    out[count++] = Entering{&rs, pr, slot.normal, g0};
+  }
+  return true;
+}
+
+// y (the system's unknowns, in place) holds the Newton step H^-1 r of the factorised matrix H; it
+// becomes the step with each entering point's contact added as the quadratic penalty
+// k/2 (g0 - u^T x)^2 from the wall's plane (u: the point's normal at its nodes' unknowns), by
+// Sherman-Morrison-Woodbury: x = y1 - Z (I/k + U^T Z)^-1 U^T y1 with Z = H^-1 U (one solve per
+// point, in `columns`) and y1 = y + k Z g0. Points that this step leaves off the wall are dropped
+// and the rest solved again (three rounds at most). `index_of(rs, u)` maps a rod's unknown to the
+// system's, or -1 for a fixed one. Returns the points kept.
+template <class IndexOf>
+int semismooth_entering(const BandedLdlt& factor, double k, Entering* pts, int m, double* y, Eigen::MatrixXd& columns, IndexOf&& index_of) {
+  struct Entry {
+    int index[6];
+    double value[6];
+    int n = 0;
+  };
+  Entry u[kMaxAnticipated];
+  for (int j = 0; j < m; ++j) {
+    const int nodes[2] = {pts[j].p.a, pts[j].p.b};
+    const double w[2] = {pts[j].p.wa, pts[j].p.wb};
+    for (int t = 0; t < 2; ++t) {
+      if (w[t] == 0.0 || (t == 1 && nodes[1] == nodes[0])) continue;
+      for (int c = 0; c < 3; ++c) {
+        const int g = index_of(*pts[j].rs, 4 * nodes[t] + c);
+        if (g < 0) continue;
+        u[j].index[u[j].n] = g;
+        u[j].value[u[j].n++] = w[t] * pts[j].normal[c];
+      }
+    }
+  }
+  const int size = factor.size();
+  auto dot = [&](const Entry& e, const double* x) {
+    double s = 0.0;
+    for (int t = 0; t < e.n; ++t) s += e.value[t] * x[e.index[t]];
+    return s;
+  };
+  for (int j = 0; j < m; ++j) {
+    double* z = columns.col(j).data();
+    std::fill(z, z + size, 0.0);
+    for (int t = 0; t < u[j].n; ++t) z[u[j].index[t]] = u[j].value[t];
+    factor.solve(z);
+  }
+  bool on[kMaxAnticipated];
+  for (int j = 0; j < m; ++j) on[j] = true;
+  Eigen::Matrix<double, kMaxAnticipated, 1> applied = Eigen::Matrix<double, kMaxAnticipated, 1>::Zero();  // the multiples of z_j added to y
+  int used = 0;
+  for (int round = 0; round < 3; ++round) {
+    // undo the last round's corrections
+    for (int j = 0; j < m; ++j)
+      if (applied[j] != 0.0) {
+        const double* z = columns.col(j).data();
+        for (int t = 0; t < size; ++t) y[t] -= applied[j] * z[t];
+        applied[j] = 0.0;
+      }
+    int idx[kMaxAnticipated], a = 0;
+    for (int j = 0; j < m; ++j)
+      if (on[j]) idx[a++] = j;
+    used = a;
+    if (a == 0) break;
+    // y1 = y0 + k sum g0_j z_j; x = y1 - Z (I/k + U^T Z)^-1 U^T y1
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxAnticipated, kMaxAnticipated> S(a, a);
+    Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxAnticipated, 1> rhs(a);
+    for (int i = 0; i < a; ++i) {
+      double uy = dot(u[idx[i]], y);
+      for (int j = 0; j < a; ++j) {
+        const double uz = dot(u[idx[i]], columns.col(idx[j]).data());
+        S(i, j) = uz + (i == j ? 1.0 / k : 0.0);
+        uy += k * pts[idx[j]].g0 * uz;
+      }
+      rhs[i] = uy;
+    }
+    const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxAnticipated, 1> w = S.ldlt().solve(rhs);
+    for (int i = 0; i < a; ++i) applied[idx[i]] = k * pts[idx[i]].g0 - w[i];
+    for (int j = 0; j < m; ++j)
+      if (applied[j] != 0.0) {
+        const double* z = columns.col(j).data();
+        for (int t = 0; t < size; ++t) y[t] += applied[j] * z[t];
+      }
+    // the model's gap at each point: off the wall -> drop it
+    bool dropped = false;
+    for (int i = 0; i < a; ++i)
+      if (pts[idx[i]].g0 - dot(u[idx[i]], y) < 0.0) {
+        on[idx[i]] = false;
+        dropped = true;
+      }
+    if (!dropped) break;
+  }
+  return used;
+}
+
 // the trust shift: true (with `shift`, N/mm, set for the next try) when the Newton step just
 // solved would be cut by the free points' clearance to under half (`alpha_limit`) and tries are
 // left. A soft mode — a floppy distal segment pivoting about a contact that is out of balance —
@@ -1060,6 +1176,17 @@ bool backtrack(double phi, double slope, double alpha, F&& trial_energy) {
     if (std::isfinite(trial) && trial <= phi + 1e-4 * alpha * std::min(slope, 0.0) + 1e-12 * std::abs(phi)) return true;
   }
   return false;
+}
+
+template <class F>
+bool fails_first_test(double phi, double slope, double alpha, double& trial, F&& trial_energy) {
+  trial = std::numeric_limits<double>::infinity();
+  try {
+    trial = trial_energy(alpha);
+  } catch (const std::exception&) {
+    return true;
+  }
+  return !(std::isfinite(trial) && trial <= phi + 1e-4 * alpha * std::min(slope, 0.0) + 1e-12 * std::abs(phi));
 }
 
 bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState& rs, int& iterations, double& residual) {
@@ -1125,11 +1252,42 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
       rs.dq.head(nfree) = rs.grad.head(nfree) * (-1.0 / std::max(max_diag, 1e-12));
       slope = rs.grad.head(nfree).dot(rs.dq.head(nfree));
     }
-    // backtracking line search on the potential
-    const double alpha0 = cx.walls ? std::max(free_point_step_limit(rs), 1e-6) : 1.0;
+    // backtracking line search on the potential; a full step that fails its first test is
+    // solved again with the contacts it would make (ContactOptions::anticipate_mm), and the first
+    // trial's energy serves the search while the step is unchanged (q_trial holds its iterate)
+    double alpha0 = cx.walls ? std::max(free_point_step_limit(rs), 1e-6) : 1.0;
+    bool probed = false;
+    double probe = 0.0;
+    if (full && cx.walls && cx.contact->anticipate_mm > 0.0) {
+      probed = true;
+      if (fails_first_test(phi, slope, alpha0, probe, [&](double a) {
+            rs.q_trial.head(size) = rs.q.head(size) + a * rs.dq.head(size);
+            return potential(cx, rs, rs.q_trial, nullptr, nullptr);
+          })) {
+        Entering pts[kMaxAnticipated];
+        int m = 0;
+        collect_entering(rs, pts, m, kMaxAnticipated, cx.contact->anticipate_mm);
+        if (m > 0) {
+          rs.q_trial.head(size) = rs.dq.head(size);  // the plain step, should the new one not descend
+          probed = false;                            // (so q_trial no longer holds the probe's iterate)
+          semismooth_entering(rs.factor, cx.contact->wall_stiffness_N_per_mm, pts, m, rs.dq.data(), rs.low_rank,
+                              [nfree](const RodState&, int u) { return u < nfree ? u : -1; });
+          const double s2 = rs.grad.head(nfree).dot(rs.dq.head(nfree));
+          if (s2 < 0.0)
+            slope = s2;
+          else
+            rs.dq.head(size) = rs.q_trial.head(size);
+          alpha0 = std::max(free_point_step_limit(rs), 1e-6);
+        }
+      }
+    }
     double alpha = alpha0;
     const bool accepted = backtrack(phi, slope, alpha0, [&](double a) {
       alpha = a;
+      if (probed && a == alpha0) {
+        probed = false;
+        return probe;
+      }
       rs.q_trial.head(size) = rs.q.head(size) + a * rs.dq.head(size);
       return potential(cx, rs, rs.q_trial, nullptr, nullptr);
     });
@@ -1290,10 +1448,51 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
       out.dq.head(fo) = scale * out.grad.head(fo);
       slope = in.grad.head(fi).dot(in.dq.head(fi)) + out.grad.head(fo).dot(out.dq.head(fo));
     }
-    const double alpha0 = ci.walls ? std::max(std::min(free_point_step_limit(in), free_point_step_limit(out)), 1e-6) : 1.0;
+    double alpha0 = ci.walls ? std::max(std::min(free_point_step_limit(in), free_point_step_limit(out)), 1e-6) : 1.0;
+    bool probed = false;
+    double probe = 0.0;
+    if (full && ci.walls && cc.anticipate_mm > 0.0) {
+      probed = true;
+      if (fails_first_test(phi, slope, alpha0, probe, [&](double a) {
+            in.q_trial.head(si) = in.q.head(si) + a * in.dq.head(si);
+            out.q_trial.head(so_) = out.q.head(so_) + a * out.dq.head(so_);
+            return potential(ci, in, in.q_trial, nullptr, nullptr) + potential(co, out, out.q_trial, nullptr, nullptr) +
+                   pair_coupling(cc, in, in.q_trial, out, out.q_trial, false, false, false);
+          })) {
+        Entering pts[kMaxAnticipated];
+        int m = 0;
+        collect_entering(in, pts, m, kMaxAnticipated, cc.anticipate_mm);
+        collect_entering(out, pts, m, kMaxAnticipated, cc.anticipate_mm);
+        if (m > 0) {
+          for (int u = 0; u < fi; ++u) g[pair_index(in, u)] = in.dq[u];
+          for (int u = 0; u < fo; ++u) g[pair_index(out, u)] = out.dq[u];
+          semismooth_entering(out.pair_hessian, cc.wall_stiffness_N_per_mm, pts, m, g.data(), out.low_rank,
+                              [](const RodState& r, int u) { return u < free_count(r) ? pair_index(r, u) : -1; });
+          for (int u = 0; u < fi; ++u) in.dq[u] = g[pair_index(in, u)];
+          for (int u = 0; u < fo; ++u) out.dq[u] = g[pair_index(out, u)];
+          const double s2 = in.grad.head(fi).dot(in.dq.head(fi)) + out.grad.head(fo).dot(out.dq.head(fo));
+          if (s2 < 0.0) {
+            slope = s2;
+            probed = false;
+          } else {
+            // not a descent direction for the true potential: back to the plain Newton step
+            for (int u = 0; u < fi; ++u) g[pair_index(in, u)] = -in.grad[u];
+            for (int u = 0; u < fo; ++u) g[pair_index(out, u)] = -out.grad[u];
+            out.pair_hessian.solve(g.data());
+            for (int u = 0; u < fi; ++u) in.dq[u] = g[pair_index(in, u)];
+            for (int u = 0; u < fo; ++u) out.dq[u] = g[pair_index(out, u)];
+          }
+          alpha0 = std::max(std::min(free_point_step_limit(in), free_point_step_limit(out)), 1e-6);
+        }
+      }
+    }
     double alpha = alpha0;
     const bool accepted = backtrack(phi, slope, alpha0, [&](double a) {
       alpha = a;
+      if (probed && a == alpha0) {
+        probed = false;
+        return probe;
+      }
       in.q_trial.head(si) = in.q.head(si) + a * in.dq.head(si);
       out.q_trial.head(so_) = out.q.head(so_) + a * out.dq.head(so_);
       return potential(ci, in, in.q_trial, nullptr, nullptr) + potential(co, out, out.q_trial, nullptr, nullptr) +
@@ -1507,6 +1706,7 @@ void validate_options(const ContactOptions& c, const SolverOptions& s) {
   };
   non_negative(c.margin_mm, "contact", "margin_mm");
   non_negative(c.relinearise_mm, "contact", "relinearise_mm");
+  non_negative(c.anticipate_mm, "contact", "anticipate_mm");
   non_negative(s.trust_step_mm, "solver", "trust_step_mm");
   for (int k = 0; k < 4; ++k)
     if (!(c.mu_kinetic[k] >= 0.0 && c.mu_static[k] >= c.mu_kinetic[k]))
@@ -1603,6 +1803,7 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
     rs.pair_map.assign(4 * static_cast<size_t>(cap), 0);
     rs.hessian = BandedLdlt(4 * cap - 1, kRodHessianBandwidth);
     rs.factor = rs.hessian;
+    rs.low_rank.setZero(4 * cap - 1, kMaxAnticipated);
     rs.elastic_hessian = rs.hessian;
     contact_capacity += (m.inside >= 0 ? 4 : 2) * static_cast<size_t>(cap);  // wall slots, and links
     st.rods.push_back(std::move(rs));
@@ -1615,6 +1816,7 @@ SimState init_state(const InstrumentModel& model, const std::vector<double>& dep
     const int unknowns = 4 * (model.rods[r].capacity_nodes - 2) + 4 * (model.rods[static_cast<size_t>(o)].capacity_nodes - 2);
     st.rods[static_cast<size_t>(o)].pair_hessian = BandedLdlt(unknowns, model.solver.coaxial_max_bandwidth);
     st.rods[static_cast<size_t>(o)].pair_grad.setZero(unknowns);
+    st.rods[static_cast<size_t>(o)].low_rank.setZero(std::max<Eigen::Index>(unknowns, st.rods[static_cast<size_t>(o)].low_rank.rows()), kMaxAnticipated);
   }
   // an inner instrument starts along its outer's axis, continuing straight beyond the outer's tip
   for (size_t r = 0; r < model.rods.size(); ++r) {

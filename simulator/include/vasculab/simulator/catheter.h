@@ -67,6 +67,13 @@ struct ContactOptions {
   /// gap by 5-40 um from one query to the next, each um about 0.2 N at the default stiffness:
   /// taken at once, it started steps several newtons out of balance (PHYSICS.md "Contact")
   double relinearise_mm = 0.001;
+  /// when a full Newton step fails its line search's first test and would carry points tracked
+  /// within this distance off the wall (mm, >= 0; 0: off) into it, it is solved again with each
+  /// such point's contact as the quadratic penalty from the wall's plane (a semi-smooth Newton
+  /// step, by rank-one updates, up to 8 points); points that model leaves off the wall are
+  /// dropped. The step's matrix knew nothing of them, so the line search cut the whole step
+  /// (PHYSICS.md "In a session")
+  double anticipate_mm = 0.1;
   /// coaxial instruments: the spring holding each held point of the inner one (its nodes, and
   /// the midpoints of its edges on the outer's two distal edges) on the outer's axis (across the
   /// axis; its force is the normal force for their friction), > 0
@@ -266,6 +273,8 @@ struct RodState {
   // unknowns, node blocks ordered by distance from the sheath; pair_block: this rod's blocks there
   BandedLdlt pair_hessian{1, 0};
   Eigen::VectorXd pair_grad;
+  /// contact anticipation's work space: solves of the factorised system, one column per point
+  Eigen::MatrixXd low_rank;
   std::vector<int> pair_block;
   std::vector<int> pair_map;        ///< each free unknown's index in the pair system
   bool step_failed = false;         ///< this step's solve failed (rolled back at its end)

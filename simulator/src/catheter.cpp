@@ -1128,6 +1128,13 @@ int semismooth_entering(const BandedLdlt& factor, double k, Entering* pts, int m
   return used;
 }
 
+// the most Newton iterations a step may take: max_newton_iterations, and rescue_iterations more
+// while the residual stays above rescue_force_N
+int iteration_limit(const SolverOptions& so) { return so.max_newton_iterations + so.rescue_iterations; }
+bool stop_iterating(const SolverOptions& so, int it, double residual) {
+  return it >= iteration_limit(so) || (it >= so.max_newton_iterations && !(residual > so.rescue_force_N));
+}
+
 // the trust shift: true (with `shift`, N/mm, set for the next try) when the Newton step just
 // solved would be cut by the free points' clearance to under half (`alpha_limit`) and tries are
 // left. A soft mode — a floppy distal segment pivoting about a contact that is out of balance —
@@ -1206,7 +1213,7 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
     // the gradient, with the Hessian in the same pass when a full Newton step is likely to follow
     // (the first iteration, a kept elastic Hessian, or the last residual far above the
     // tolerance); otherwise the gradient alone first, and the Hessian only if not converged
-    const bool full = !reuse_factorisation && it < so.max_newton_iterations;
+    const bool full = !reuse_factorisation && it < iteration_limit(so);
     const bool reuse = full && so.reuse_elastic_hessian && elastic_kept && last_full_step;
     const bool fused = full && (it == 0 || reuse || residual > 10.0 * so.force_tolerance_N);
     const double phi = potential(cx, rs, rs.q, &rs.grad, fused ? &rs.hessian : nullptr, reuse);
@@ -1215,7 +1222,7 @@ bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState&
     if (!std::isfinite(phi) || !std::isfinite(residual)) return false;
     // at least one Newton step every step: a residual under the tolerance still acts, so a slow
     // drift (a rod turning in free space) is never frozen by the stopping rule
-    if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
+    if ((it > 0 && residual <= so.force_tolerance_N) || stop_iterating(so, it, residual)) break;
     if (full) {
       // a fresh elastic Hessian when none was assembled, or the kept one's last step did not
       // cut the residual a hundredfold (the rod's shape changed too much within the step: with a
@@ -1395,7 +1402,7 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
     // the gradients, with the Hessians in the same pass when a full Newton step is likely to
     // follow, the elastic parts kept from the step's first iterate while steps are full (as
     // newton_solve)
-    const bool full = !reuse_factorisation && it < so.max_newton_iterations;
+    const bool full = !reuse_factorisation && it < iteration_limit(so);
     const bool reuse = full && so.reuse_elastic_hessian && elastic_kept && last_full_step;
     const bool fused = full && (it == 0 || reuse || residual > 10.0 * so.force_tolerance_N);
     double phi = potential(ci, in, in.q, &in.grad, fused ? &in.hessian : nullptr, reuse) +
@@ -1404,7 +1411,7 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
     const double last_residual = residual;
     residual = std::max(in.grad.head(fi).cwiseAbs().maxCoeff(), out.grad.head(fo).cwiseAbs().maxCoeff());
     if (!std::isfinite(phi) || !std::isfinite(residual)) return false;
-    if ((it > 0 && residual <= so.force_tolerance_N) || it >= so.max_newton_iterations) break;
+    if ((it > 0 && residual <= so.force_tolerance_N) || stop_iterating(so, it, residual)) break;
     if (full) {
       if (!fused || (reuse && residual > 0.01 * last_residual)) {
         potential(ci, in, in.q, &in.grad, &in.hessian);
@@ -1715,6 +1722,9 @@ void validate_options(const ContactOptions& c, const SolverOptions& s) {
   if (!(s.dt_s > 0.0 && s.dt_s <= 0.05)) throw InputError("solver", "dt_s: " + format_number(s.dt_s) + " is out of range: accepted (0, 0.05] s");
   if (s.max_newton_iterations < 1)
     throw InputError("solver", "max_newton_iterations: " + std::to_string(s.max_newton_iterations) + " must be >= 1");
+  if (s.rescue_iterations < 0 || s.rescue_iterations > 20)
+    throw InputError("solver", "rescue_iterations: " + std::to_string(s.rescue_iterations) + ": accepted 0 to 20");
+  positive(s.rescue_force_N, "solver", "rescue_force_N");
   positive(s.force_tolerance_N, "solver", "force_tolerance_N");
   if (s.coaxial_sweeps < 1 || s.coaxial_sweeps > 20)
     throw InputError("solver", "coaxial_sweeps: " + std::to_string(s.coaxial_sweeps) + ": accepted 1 to 20");

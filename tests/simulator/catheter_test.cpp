@@ -630,6 +630,12 @@ TEST(Catheter, BadModelsAndStatesAreRefusedByName) {
   m.solver.trust_step_mm = std::nan("");
   EXPECT_NE(message([&] { init_state(m, {10.0}); }).find("trust_step_mm"), std::string::npos);
   m.solver = SolverOptions{};
+  m.solver.rescue_iterations = 21;
+  EXPECT_NE(message([&] { init_state(m, {10.0}); }).find("rescue_iterations: 21: accepted 0 to 20"), std::string::npos);
+  m.solver = SolverOptions{};
+  m.solver.rescue_force_N = 0.0;
+  EXPECT_NE(message([&] { init_state(m, {10.0}); }).find("rescue_force_N"), std::string::npos);
+  m.solver = SolverOptions{};
   SimState st = init_state(m, {10.0});
   EXPECT_NE(message([&] { place_rod_along(m, st, 0, {Vector3d(5, 5, 5), Vector3d(5, 5, 50)}); }).find("sheath"), std::string::npos);
   EXPECT_NE(message([&] { place_rod_along(m, st, 0, {Vector3d::Zero(), Vector3d(0, 0, 3)}); }).find("long"), std::string::npos);

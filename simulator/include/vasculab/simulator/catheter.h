@@ -93,6 +93,11 @@ struct SolverOptions {
   double dt_s = 1e-3;                     ///< fixed step, (0, 0.05]
   Integrator integrator = Integrator::kBackwardEuler;
   int max_newton_iterations = 4;          ///< per step, >= 1
+  /// a step whose residual is still above rescue_force_N after max_newton_iterations may take up
+  /// to this many more (0 to 20): those steps left their contact forces out of balance by as much,
+  /// and the session reported that as wall force (PHYSICS.md "In a session")
+  int rescue_iterations = 2;
+  double rescue_force_N = 0.5;            ///< > 0
   double force_tolerance_N = 1e-4;        ///< stop when every free generalised force (N, N mm) is below this (0.1 mN: under what a haptic device resolves)
   bool damping = true;                    ///< false: no fluid drag and no internal damping (undamped free motion)
   /// true: no inertia and no drag, each step is the equilibrium under this step's inputs

@@ -1171,6 +1171,11 @@ void begin_solve(const InstrumentModel& model, const StepContext& cx, RodState& 
 // Armijo backtracking from step fraction alpha (halved up to 12 times): `trial_energy(alpha)` sets
 // the trial iterate and returns its potential (a throw or a non-finite value rejects it). True
 // when a fraction was accepted, the trial iterate then holding it.
+// the sufficient-decrease (Armijo) test of a trial's potential at step fraction alpha
+bool sufficient_decrease(double phi, double slope, double alpha, double trial) {
+  return std::isfinite(trial) && trial <= phi + 1e-4 * alpha * std::min(slope, 0.0) + 1e-12 * std::abs(phi);
+}
+
 template <class F>
 bool backtrack(double phi, double slope, double alpha, F&& trial_energy) {
   for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
@@ -1180,11 +1185,13 @@ bool backtrack(double phi, double slope, double alpha, F&& trial_energy) {
     } catch (const std::exception&) {
       trial = std::numeric_limits<double>::infinity();
     }
-    if (std::isfinite(trial) && trial <= phi + 1e-4 * alpha * std::min(slope, 0.0) + 1e-12 * std::abs(phi)) return true;
+    if (sufficient_decrease(phi, slope, alpha, trial)) return true;
   }
   return false;
 }
 
+// true when step fraction alpha fails backtrack's first test, the trial's potential left in
+// `trial` (infinite when it threw); `trial_energy` as backtrack's
 template <class F>
 bool fails_first_test(double phi, double slope, double alpha, double& trial, F&& trial_energy) {
   trial = std::numeric_limits<double>::infinity();
@@ -1193,7 +1200,7 @@ bool fails_first_test(double phi, double slope, double alpha, double& trial, F&&
   } catch (const std::exception&) {
     return true;
   }
-  return !(std::isfinite(trial) && trial <= phi + 1e-4 * alpha * std::min(slope, 0.0) + 1e-12 * std::abs(phi));
+  return !sufficient_decrease(phi, slope, alpha, trial);
 }
 
 bool newton_solve(const InstrumentModel& model, const StepContext& cx, RodState& rs, int& iterations, double& residual) {
@@ -1431,8 +1438,8 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
         return out.pair_hessian.factorize(1e-10) == 0;
       });
     }
-    double shift = 0.0;
-    for (int attempt = 0;; ++attempt) {
+    // the Newton step with the factorised pair matrix, into both rods' dq
+    auto newton_step = [&] {
       for (int u = 0; u < fi; ++u) g[pair_index(in, u)] = -in.grad[u];
       for (int u = 0; u < fo; ++u) g[pair_index(out, u)] = -out.grad[u];
       out.pair_hessian.solve(g.data());
@@ -1440,6 +1447,10 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
       out.dq.head(so_).setZero();
       for (int u = 0; u < fi; ++u) in.dq[u] = g[pair_index(in, u)];
       for (int u = 0; u < fo; ++u) out.dq[u] = g[pair_index(out, u)];
+    };
+    double shift = 0.0;
+    for (int attempt = 0;; ++attempt) {
+      newton_step();
       if (!full || !ci.walls ||
           !trust_shift(so, residual, attempt, std::min(free_point_step_limit(in), free_point_step_limit(out)), shift))
         break;
@@ -1482,12 +1493,7 @@ bool pair_newton(const InstrumentModel& model, const StepContext& ci, const Step
             slope = s2;
             probed = false;
           } else {
-            // not a descent direction for the true potential: back to the plain Newton step
-            for (int u = 0; u < fi; ++u) g[pair_index(in, u)] = -in.grad[u];
-            for (int u = 0; u < fo; ++u) g[pair_index(out, u)] = -out.grad[u];
-            out.pair_hessian.solve(g.data());
-            for (int u = 0; u < fi; ++u) in.dq[u] = g[pair_index(in, u)];
-            for (int u = 0; u < fo; ++u) out.dq[u] = g[pair_index(out, u)];
+            newton_step();  // not a descent direction for the true potential: the plain step
           }
           alpha0 = std::max(std::min(free_point_step_limit(in), free_point_step_limit(out)), 1e-6);
         }

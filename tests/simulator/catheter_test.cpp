@@ -381,6 +381,25 @@ SurfaceMesh box_surface(double z0) {
   return m;
 }
 
+// a soft wire (EI 5 N mm^2, 0.9 mm) from a sheath at `sheath_mm` along x, over a floor, and the
+// inputs that hold it at `depth_mm` with its tip pushed down by `tip_down_N`
+InstrumentModel wire_over_floor(const Vector3d& sheath_mm = Vector3d::Zero()) {
+  InstrumentModel m;
+  Sheath sh;
+  sh.point_mm = sheath_mm;
+  sh.direction = Vector3d(1, 0, 0);
+  sh.bend_towards = Vector3d(0, 1, 0);
+  m.rods.push_back(make_rod_model(uniform_instrument(200, 5, 4, 0.9, 2e-3, 1e-6), sh, {}));
+  return m;
+}
+Inputs tip_pushed_down(double depth_mm, double tip_down_N) {
+  Inputs in;
+  in.instruments.resize(1);
+  in.instruments[0].depth_mm = depth_mm;
+  in.instruments[0].tip_force_N = Vector3d(0, 0, -tip_down_N);
+  return in;
+}
+
 // the wall's surface mesh decides where a contact rests (ContactOptions::exact_surface): the
 // floor image puts the wall at z = -1, a box mesh given with it at z = -0.9; a wire pressed on
 // the floor by a dead load at its tip rests one radius above the mesh's floor, or above the
@@ -391,18 +410,11 @@ TEST(Catheter, ExactSurfaceContactRestsOnTheMeshNotTheImage) {
   ASSERT_TRUE(with_mesh.has_surface());
   // a soft wire from a sheath at the origin along x, its tip pushed down by 0.02 N, to rest
   auto tip_z = [](const VesselModel& vessel, bool exact) {
-    InstrumentModel m;
-    Sheath sh;
-    sh.direction = Vector3d(1, 0, 0);
-    sh.bend_towards = Vector3d(0, 1, 0);
-    m.rods.push_back(make_rod_model(uniform_instrument(200, 5, 4, 0.9, 2e-3, 1e-6), sh, {}));
+    InstrumentModel m = wire_over_floor();
     m.contact.exact_surface = exact;
     m.solver.quasi_static = true;
     SimState st = init_state(m, {30.0});
-    Inputs in;
-    in.instruments.resize(1);
-    in.instruments[0].depth_mm = 30.0;
-    in.instruments[0].tip_force_N = Vector3d(0, 0, -0.02);
+    const Inputs in = tip_pushed_down(30.0, 0.02);
     for (int s = 0; s < 400; ++s) step(m, vessel, in, st);
     EXPECT_EQ(st.stats.solver_failures, 0);
     EXPECT_GT(st.stats.contacts, 0);
@@ -429,18 +441,11 @@ TEST(Catheter, AJumpInTheWallsGapEntersGraduallyAndThenFully) {
     double rest_z, first_step_mm, after_40_z;
   };
   auto lift = [&](double relinearise_mm) {
-    InstrumentModel m;
-    Sheath sh;
-    sh.direction = Vector3d(1, 0, 0);
-    sh.bend_towards = Vector3d(0, 1, 0);
-    m.rods.push_back(make_rod_model(uniform_instrument(200, 5, 4, 0.9, 2e-3, 1e-6), sh, {}));
+    InstrumentModel m = wire_over_floor();
     m.contact.relinearise_mm = relinearise_mm;
     m.solver.quasi_static = true;
     SimState st = init_state(m, {30.0});
-    Inputs in;
-    in.instruments.resize(1);
-    in.instruments[0].depth_mm = 30.0;
-    in.instruments[0].tip_force_N = Vector3d(0, 0, -0.02);
+    const Inputs in = tip_pushed_down(30.0, 0.02);
     for (int s = 0; s < 400; ++s) step(m, lower, in, st);
     Lift out;
     out.rest_z = st.rods[0].tip_mm.z();
@@ -474,19 +479,11 @@ TEST(Catheter, AnticipatedContactsLetATipComeToRestOnTheFloor) {
     int64_t unconverged = 0;
   };
   auto land = [&](double anticipate_mm) {
-    InstrumentModel m;
-    Sheath sh;
-    sh.point_mm = Vector3d(0, 0, -0.2);
-    sh.direction = Vector3d(1, 0, 0);
-    sh.bend_towards = Vector3d(0, 1, 0);
-    m.rods.push_back(make_rod_model(uniform_instrument(200, 5, 4, 0.9, 2e-3, 1e-6), sh, {}));
+    InstrumentModel m = wire_over_floor(Vector3d(0, 0, -0.2));
     m.contact.anticipate_mm = anticipate_mm;
     for (int c = 0; c < 4; ++c) m.contact.mu_static[c] = m.contact.mu_kinetic[c] = 0.0;  // one resting state
     SimState st = init_state(m, {40.0}, {}, InitialShape::kStraight);
-    Inputs in;
-    in.instruments.resize(1);
-    in.instruments[0].depth_mm = 40.0;
-    in.instruments[0].tip_force_N = Vector3d(0, 0, -0.05);
+    const Inputs in = tip_pushed_down(40.0, 0.05);
     std::vector<double> residuals;
     for (int s = 0; s < 3000; ++s) {
       step(m, floor, in, st);

@@ -167,6 +167,18 @@ protocol::OutputReport stream_command() {
   return o;
 }
 
+// the hidraw ioctls hidapi asks for on open, recorded for umockdev-run --ioctl: the report
+// descriptor of kUmockdevHid as HIDIOCGRDESCSIZE and HIDIOCGRDESC return it, and the raw info
+void write_hid_ioctls(const std::filesystem::path& file) {
+  const std::string desc = "0600FF0901A101150026FF0075089540090181020940910200C0";
+  char size_hex[16];
+  std::snprintf(size_hex, sizeof size_hex, "%02X000000", static_cast<unsigned>(desc.size() / 2));
+  std::ofstream(file) << "@DEV /dev/hidraw0\n"
+                      << "HIDIOCGRDESCSIZE 0 " << size_hex << "\n"
+                      << "HIDIOCGRDESC 0 " << size_hex << desc << "\n"
+                      << "HIDIOCGRAWINFO 0 03000000ADDEEFBE\n";
+}
+
 // the real hidapi driver against a scripted device under umockdev: the hidraw ioctls hidapi asks
 // for on open (descriptor size, descriptor, raw info), then a stream of input reports, one output
 // report that must match byte for byte, and more input reports. Outside umockdev the test runs
@@ -175,14 +187,7 @@ TEST(HidapiTransport, UmockdevStreamsInputReportsAndTakesAnOutputReport) {
   if (!test::inside_umockdev()) {
     const std::filesystem::path dir = test::scratch_dir();
     std::ofstream(dir / "hid.umockdev") << kUmockdevHid;
-    // the report descriptor of kUmockdevHid, as HIDIOCGRDESCSIZE and HIDIOCGRDESC return it
-    const std::string desc = "0600FF0901A101150026FF0075089540090181020940910200C0";
-    char size_hex[16];
-    std::snprintf(size_hex, sizeof size_hex, "%02X000000", static_cast<unsigned>(desc.size() / 2));
-    std::ofstream(dir / "hid.ioctl") << "@DEV /dev/hidraw0\n"
-                                     << "HIDIOCGRDESCSIZE 0 " << size_hex << "\n"
-                                     << "HIDIOCGRDESC 0 " << size_hex << desc << "\n"
-                                     << "HIDIOCGRAWINFO 0 03000000ADDEEFBE\n";
+    write_hid_ioctls(dir / "hid.ioctl");
     std::ofstream script(dir / "hid.script", std::ios::binary);
     uint8_t buf[protocol::kInputReportSize];
     // the host speaks first, as a device driver does on connect: a zero-force report (umockdev
@@ -274,13 +279,7 @@ TEST(HidapiTransport, UmockdevUnplugSaysDisconnectedAndALaterOpenFails) {
   VASCULAB_RUN_UNDER_UMOCKDEV_WRAPPER();
 #ifdef VASCULAB_HAVE_UMOCKDEV
   const std::filesystem::path dir = test::scratch_dir();
-  const std::string desc = "0600FF0901A101150026FF0075089540090181020940910200C0";
-  char size_hex[16];
-  std::snprintf(size_hex, sizeof size_hex, "%02X000000", static_cast<unsigned>(desc.size() / 2));
-  std::ofstream(dir / "hid.ioctl") << "@DEV /dev/hidraw0\n"
-                                   << "HIDIOCGRDESCSIZE 0 " << size_hex << "\n"
-                                   << "HIDIOCGRDESC 0 " << size_hex << desc << "\n"
-                                   << "HIDIOCGRAWINFO 0 03000000ADDEEFBE\n";
+  write_hid_ioctls(dir / "hid.ioctl");
   uint8_t zero[protocol::kOutputReportSize];
   ASSERT_EQ(protocol::encode_output(protocol::OutputReport{}, zero), protocol::DecodeStatus::kOk);
   {
